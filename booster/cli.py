@@ -1,0 +1,103 @@
+"""`booster`: one console script, a subcommand per process.
+
+Exit codes: 0 success (landed, or an open-loop run that finished), 1 a run that ended any other way,
+2 a usage or mission-file error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from booster.mission import Mission, MissionError, load_mission
+
+EXIT_OK = 0
+EXIT_FAILED = 1
+EXIT_USAGE = 2
+
+
+def _mission(args: argparse.Namespace) -> Mission:
+    return load_mission(args.mission, tuple(args.set or ()))
+
+
+def _add_common(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("mission", type=Path, help="mission YAML file")
+    parser.add_argument("--seed", type=int, default=1, help="random seed (dispersions, noise, turbulence)")
+    parser.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        help="override a mission value, e.g. simulation.time_limit_s=60",
+    )
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from plant.open_loop import run_open_loop
+
+    mission = _mission(args)
+    result = run_open_loop(mission, args.seed, args.out, args.duration)
+    print(
+        f"{mission.name}: {result.outcome} after {result.duration_s:.2f} s ({result.reason}); "
+        f"truth in {args.out / 'truth.csv'}"
+    )
+    return EXIT_OK
+
+
+def _cmd_plant(args: argparse.Namespace) -> int:
+    from plant.server import serve
+
+    mission = _mission(args)
+    return serve(
+        mission,
+        seed=args.seed,
+        port=args.port,
+        out_dir=args.out,
+        realtime=args.realtime,
+        speed=args.speed,
+        host=args.host,
+    )
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="booster", description="Reusable-booster landing SITL over MAVLink")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    simulate = sub.add_parser("simulate", help="open-loop physics with the mission's actuator schedule")
+    _add_common(simulate)
+    simulate.add_argument("--out", type=Path, required=True, help="run directory for truth.csv")
+    simulate.add_argument("--duration", type=float, default=None, help="stop after this many seconds")
+    simulate.set_defaults(handler=_cmd_simulate)
+
+    plant = sub.add_parser("plant", help="the physics as a MAVLink HIL server")
+    _add_common(plant)
+    from booster.protocol import LOCALHOST, PLANT_PORT
+
+    plant.add_argument(
+        "--port", type=int, default=PLANT_PORT, help="UDP port to listen on (0: pick a free one)"
+    )
+    plant.add_argument("--host", default=LOCALHOST, help="address to bind")
+    plant.add_argument("--out", type=Path, default=Path("runs/plant"), help="where truth.csv goes")
+    plant.add_argument("--realtime", action="store_true", help="pace to the wall clock instead of lockstep")
+    plant.add_argument("--speed", type=float, default=1.0, help="real-time speed factor")
+    plant.set_defaults(handler=_cmd_plant)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if getattr(args, "speed", 1.0) <= 0:
+        parser.error("--speed must be positive")
+    try:
+        return int(args.handler(args))
+    except MissionError as error:
+        print(f"booster: mission error:\n{error}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("booster: interrupted", file=sys.stderr)
+        return EXIT_FAILED
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,66 @@
+"""Frame conventions every process shares: quaternion body-to-NED (scalar first), Euler display angles,
+and the thesis's pitch. Pure functions on plain floats so the plant's and the FSW's loops can call them.
+"""
+
+from __future__ import annotations
+
+import math
+
+Quat = tuple[float, float, float, float]
+Vec3 = tuple[float, float, float]
+
+
+def quat_from_euler_rad(roll: float, pitch: float, yaw: float) -> Quat:
+    """3-2-1 (yaw, pitch, roll) Euler angles to the body-to-NED quaternion (w, x, y, z)."""
+    cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
+    cp, sp = math.cos(0.5 * pitch), math.sin(0.5 * pitch)
+    cy, sy = math.cos(0.5 * yaw), math.sin(0.5 * yaw)
+    return (
+        cr * cp * cy + sr * sp * sy,
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+    )
+
+
+def euler_rad_from_quat(q: Quat) -> Vec3:
+    """(roll, pitch, yaw) for display; pitch is clamped at +-90 deg (use `thesis_pitch_rad` past vertical)."""
+    w, x, y, z = q
+    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    sin_pitch = max(-1.0, min(1.0, 2.0 * (w * y - z * x)))
+    pitch = math.asin(sin_pitch)
+    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return roll, pitch, yaw
+
+
+def rotation_matrix(q: Quat) -> tuple[Vec3, Vec3, Vec3]:
+    """Rows of the body-to-NED direction cosine matrix: v_ned = R v_body."""
+    w, x, y, z = q
+    return (
+        (1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y)),
+        (2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x)),
+        (2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)),
+    )
+
+
+def body_x_ned(q: Quat) -> Vec3:
+    """The stage axis (towards the nose) in NED."""
+    w, x, y, z = q
+    return 1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y + w * z), 2.0 * (x * z - w * y)
+
+
+def thesis_pitch_rad(q: Quat, plane_heading_rad: float) -> float:
+    """Elevation of the body x axis in the vertical trajectory plane of the given heading, in (-pi, pi].
+
+    0 is horizontal pointing along the heading, pi/2 vertical (nose up), pi horizontal pointing back:
+    the thesis's pitch that runs 0 to 180 deg through vertical, defined without Euler singularities.
+    """
+    bn, be, bd = body_x_ned(q)
+    along = bn * math.cos(plane_heading_rad) + be * math.sin(plane_heading_rad)
+    return math.atan2(-bd, along)
+
+
+def tilt_rad(q: Quat) -> float:
+    """Angle between the stage axis and the local vertical (up)."""
+    bd = body_x_ned(q)[2]
+    return math.acos(max(-1.0, min(1.0, -bd)))

@@ -1,0 +1,167 @@
+"""MAVLink 2 endpoints over UDP, and an in-memory transport that carries the very same bytes.
+
+A transport moves datagrams; an endpoint turns them into messages and back, one datagram at a time (a UDP
+datagram holds whole packets, so a parser never carries a half packet from one datagram into the next).
+Malformed datagrams are counted and dropped, never raised.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import select
+import socket
+from collections import deque
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink.dialects.v20 import common as mavlink
+
+MavMessage = Any  # pymavlink's generated message classes carry no type information
+MAX_DATAGRAM = 65_535
+
+
+class Transport(Protocol):
+    def send(self, data: bytes) -> None: ...
+
+    def recv(self, timeout_s: float) -> bytes | None: ...
+
+    def close(self) -> None: ...
+
+
+class UdpTransport:
+    """One UDP socket. The peer is given, or learnt from the first datagram received (a server's way)."""
+
+    def __init__(self, bind_host: str, bind_port: int, remote: tuple[str, int] | None = None) -> None:
+        self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 21)
+        self._sock.bind((bind_host, bind_port))
+        self._sock.setblocking(False)
+        self.remote = remote
+        self.foreign_datagrams = 0  # from an address other than the locked peer
+
+    @property
+    def local_port(self) -> int:
+        port: int = self._sock.getsockname()[1]
+        return port
+
+    def send(self, data: bytes) -> None:
+        if self.remote is None:
+            return  # no peer yet: a server has nobody to talk to until someone speaks
+        # A loopback peer not up yet, or a full buffer: UDP may drop, and the protocol resends.
+        with contextlib.suppress(ConnectionRefusedError, BlockingIOError):
+            self._sock.sendto(data, self.remote)
+
+    def recv(self, timeout_s: float) -> bytes | None:
+        while True:
+            try:
+                data, address = self._sock.recvfrom(MAX_DATAGRAM)
+            except BlockingIOError:
+                if timeout_s <= 0.0:
+                    return None
+                ready, _, _ = select.select([self._sock], [], [], timeout_s)
+                if not ready:
+                    return None
+                timeout_s = 0.0
+                continue
+            except ConnectionRefusedError:
+                continue  # ICMP from an earlier send to a closed port
+            if self.remote is None:
+                self.remote = (address[0], address[1])
+            elif (address[0], address[1]) != self.remote:
+                self.foreign_datagrams += 1
+                continue
+            return data
+
+    def close(self) -> None:
+        self._sock.close()
+
+
+class MemoryTransport:
+    """One end of an in-process pipe; `MemoryTransport.pair()` gives both ends."""
+
+    def __init__(self, inbox: deque[bytes], outbox: deque[bytes]) -> None:
+        self._inbox = inbox
+        self._outbox = outbox
+
+    @staticmethod
+    def pair() -> tuple[MemoryTransport, MemoryTransport]:
+        a_to_b: deque[bytes] = deque()
+        b_to_a: deque[bytes] = deque()
+        return MemoryTransport(b_to_a, a_to_b), MemoryTransport(a_to_b, b_to_a)
+
+    def send(self, data: bytes) -> None:
+        self._outbox.append(bytes(data))
+
+    def recv(self, timeout_s: float) -> bytes | None:
+        # Single-threaded use: the other side has either sent already or will not during this call.
+        return self._inbox.popleft() if self._inbox else None
+
+    def close(self) -> None:
+        self._inbox.clear()
+
+
+@dataclass(slots=True)
+class LinkCounters:
+    datagrams_in: int = 0
+    messages_in: int = 0
+    malformed_datagrams: int = 0
+    messages_out: int = 0
+
+
+class MavEndpoint:
+    """MAVLink 2 framing over a transport, with this side's system and component ids."""
+
+    def __init__(self, transport: Transport, system_id: int, component_id: int) -> None:
+        self.transport = transport
+        self.mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
+        self.mav.robust_parsing = True
+        self.counters = LinkCounters()
+
+    def pack(self, message: MavMessage) -> bytes:
+        data: bytes = message.pack(self.mav)
+        return data
+
+    def send(self, message: MavMessage) -> bytes:
+        data = self.pack(message)
+        self.transport.send(data)
+        self.counters.messages_out += 1
+        return data
+
+    def send_bytes(self, data: bytes) -> None:
+        self.transport.send(data)
+        self.counters.messages_out += 1
+
+    def _parse(self, data: bytes) -> list[MavMessage]:
+        try:
+            parsed = self.mav.parse_buffer(data) or []
+        except (mavlink.MAVError, ValueError, IndexError, TypeError):
+            parsed = None
+        leftover = self.mav.buf_len() > 0
+        if leftover:
+            # A truncated packet: drop it here rather than let it swallow the next datagram.
+            self.mav.buf = bytearray()
+            self.mav.buf_index = 0
+            self.mav.expected_length = mavlink.HEADER_LEN_V1 + 2
+        if parsed is None or leftover or any(isinstance(m, mavlink.MAVLink_bad_data) for m in parsed):
+            self.counters.malformed_datagrams += 1
+            return (
+                [m for m in parsed or () if not isinstance(m, mavlink.MAVLink_bad_data)]
+                if not leftover
+                else []
+            )
+        return list(parsed)
+
+    def recv(self, timeout_s: float) -> list[MavMessage]:
+        """Messages of the next datagram within `timeout_s` (possibly none)."""
+        data = self.transport.recv(timeout_s)
+        if data is None:
+            return []
+        self.counters.datagrams_in += 1
+        messages = self._parse(data)
+        self.counters.messages_in += len(messages)
+        return messages
+
+    def close(self) -> None:
+        self.transport.close()

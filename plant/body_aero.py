@@ -1,0 +1,66 @@
+"""Body aerodynamics, thesis eq. 20-23 over the full range of flow angles (errata).
+
+The airflow is taken in body axes from the velocity relative to the air, wind included. The polynomials of
+eq. 20 hold near axial flow, so they are evaluated at the angle between the airflow and the body axis folded
+into [0, 90] deg: tail-first flight (the engines leading, the normal descent) is treated like nose-first.
+Drag opposes the airflow; lift lies in the plane of the body axis and the airflow, perpendicular to the
+airflow, on the side that makes eq. 23 hold for nose-first flight.
+
+Eq. 20 has CL(0) = -0.207, which an axisymmetric body cannot have (the lift direction is undefined in axial
+flow). Its lift is clipped at zero below the fit's zero crossing (7.08 deg): continuous, and exact eq. 20
+wherever the fit gives positive lift. The aerodynamic force acts at the centre of pressure x_cp.
+"""
+
+from __future__ import annotations
+
+import math
+
+from booster.mission import BodyAero
+
+Wrench = tuple[float, float, float, float, float, float]
+ZERO_WRENCH: Wrench = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+_MIN_SPEED_M_S = 1e-6
+
+
+class BodyAeroModel:
+    def __init__(self, aero: BodyAero) -> None:
+        self._area_m2 = aero.reference_area_m2
+        self._cl0 = aero.cl0
+        self._cla = aero.cl_alpha_per_rad
+        self._cd0 = aero.cd0
+        self._cda = aero.cd_alpha_per_rad
+        self._cda2 = aero.cd_alpha2_per_rad2
+        self._x_cp_m = aero.x_cp_m
+
+    def coefficients(self, alpha_folded_rad: float) -> tuple[float, float]:
+        """(CL, CD) of eq. 20 at the folded flow angle, lift clipped at zero (see module docstring)."""
+        a = alpha_folded_rad
+        cl = max(0.0, self._cl0 + self._cla * a)
+        cd = self._cd0 + self._cda * a + self._cda2 * a * a
+        return cl, cd
+
+    def wrench(self, u: float, v: float, w: float, density_kg_m3: float, x_cm_m: float) -> Wrench:
+        """Body force and moment about the centre of mass for the body's air-relative velocity (u, v, w)."""
+        speed_sq = u * u + v * v + w * w
+        speed = math.sqrt(speed_sq)
+        if speed < _MIN_SPEED_M_S:
+            return ZERO_WRENCH
+        cross = math.sqrt(v * v + w * w)
+        alpha_folded = math.atan2(cross, abs(u))
+        cl, cd = self.coefficients(alpha_folded)
+        q_s = 0.5 * density_kg_m3 * speed_sq * self._area_m2
+        drag, lift = q_s * cd, q_s * cl
+        inv_v = 1.0 / speed
+        vx, vy, vz = u * inv_v, v * inv_v, w * inv_v
+        fx, fy, fz = -drag * vx, -drag * vy, -drag * vz
+        if lift > 0.0 and cross > 0.0:
+            # Lift direction: the (signed) body axis' component perpendicular to the flow, normalised.
+            sx = 1.0 if u >= 0.0 else -1.0
+            dot = sx * vx
+            lx, ly, lz = sx - dot * vx, -dot * vy, -dot * vz
+            inv_l = 1.0 / math.sqrt(lx * lx + ly * ly + lz * lz)
+            fx += lift * lx * inv_l
+            fy += lift * ly * inv_l
+            fz += lift * lz * inv_l
+        arm = self._x_cp_m - x_cm_m  # along body x; r x F with r = (arm, 0, 0)
+        return fx, fy, fz, 0.0, -arm * fz, arm * fy
