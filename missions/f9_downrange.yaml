@@ -96,7 +96,7 @@ sensors:
   reference: {lat_deg: 28.5, lon_deg: -77.5, alt_m: 0.0}   # a drone-ship station ~600 km downrange of the Cape
 
 simulation:
-  # 200 Hz RK4 (2 substeps per FSW frame) is converged against 1 kHz to centimetres over the landing burn
+  # 200 Hz RK4 (2 substeps per FSW frame) agrees with 2 kHz to 1 cm over 5 s of the stiffest condition
   # (tests/plant/test_convergence.py); actuator lags are discretised exactly, so they do not need more.
   physics_rate_hz: 200
   time_limit_s: 900

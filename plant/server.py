@@ -139,7 +139,7 @@ class HilServer:
                 return None
             if self._silent():
                 return (
-                    f"FSW silent for {self.timing.silent_s:g} s at frame {self.stats.hil_frames} "
+                    f"FSW silent for {self.timing.silent_s:g} s at frame {self.plant.frames} "
                     f"(t = {out.truth.t_s:.2f} s): no valid HIL_ACTUATOR_CONTROLS"
                 )
             if self.clock() - last_send >= self.timing.resend_s:

@@ -90,7 +90,9 @@ class Plant:
         self._disturbance = env.disturbance_moment_b_n_m
         self._wrench_b: tuple[float, float, float, float, float, float] = (0.0,) * 6
         self._wind = self._wind_at(self.state, 0.0)
-        self.sensors = SensorSuite(mission.sensors, mission.fsw.rate_hz, sensor_rng)
+        self.sensors = SensorSuite(
+            mission.sensors, mission.fsw.rate_hz, sensor_rng, earth_radius_m=env.earth_radius_m
+        )
         self._thrust_per_engine_n = mission.vehicle.engines.thrust_per_engine_n
         wrench = mission.vehicle.ideal_wrench
         self._wrench_scale = (*wrench.force_max_n, *wrench.moment_max_n_m) if wrench else (0.0,) * 6

@@ -45,9 +45,9 @@ def _energy(y: list[float]) -> float:
 
 def _fly_vacuum() -> tuple[list[float], list[list[float]]]:
     plant = Plant(make_mission("thesis_openloop", **VACUUM), seed=3)
-    from plant.open_loop import scheduled_controls  # separation is commanded from t = 0
-    from plant.actuators import ActuatorCommand
     from booster.protocol import validate_controls
+    from plant.actuators import ActuatorCommand
+    from plant.open_loop import scheduled_controls  # separation is commanded from t = 0
 
     cmd = ActuatorCommand.from_controls(
         validate_controls(scheduled_controls(plant.mission, 0.0), ideal_wrench=False), plant.scaling, False

@@ -23,7 +23,9 @@ RHO, MU, A = 0.05, 1.5e-5, 300.0
 D10 = math.radians(10.0)
 
 
-def fin_wrench(u: float, v: float, w: float, d: tuple[float, float, float, float], rho: float = RHO, a: float = A):
+def fin_wrench(
+    u: float, v: float, w: float, d: tuple[float, float, float, float], rho: float = RHO, a: float = A
+):
     return FINS.wrench(u, v, w, d, 1.0, rho, MU, a, X_CM)
 
 
@@ -61,7 +63,9 @@ def test_antisymmetric_pairs_are_pure_pitch_or_yaw(u: float) -> None:
     w=st.floats(-200.0, 200.0),
     d=st.tuples(*[st.floats(-0.4, 0.4)] * 4),
 )
-def test_fin_model_mirror_symmetry(u: float, v: float, w: float, d: tuple[float, float, float, float]) -> None:
+def test_fin_model_mirror_symmetry(
+    u: float, v: float, w: float, d: tuple[float, float, float, float]
+) -> None:
     # Mirroring in the x-z plane (y -> -y) maps fin 1 (45 deg) <-> 2 (135 deg) and 3 <-> 4, and each
     # fin's tangential direction onto minus its image's, so deflections change sign. The mirrored
     # wrench must come out mirrored: Fy, Mx, Mz flip sign, the rest stay.
@@ -89,7 +93,8 @@ def test_fin_force_supersonic_hand_point() -> None:
 def test_fin_force_subsonic_hand_point() -> None:
     # Fin 1 alone at +10 deg, u = -200 m/s, rho 1.0, a 340 (M = 0.588). alpha_eff = -0.174533 rad;
     # eq. 26: C_N_alpha = 0.067 * 180/pi = 3.838817 /rad, C_N0 = 3.838817 * -0.174533 / (1 + pi/6 * 0.030462)
-    # = -0.659489; eq. 27: * (1 - 0.588^2)^(1/6) = 0.931672 -> C_N = -0.614417; N = 0.5 * 1 * 200^2 * 21 * C_N.
+    # = -0.659489; eq. 27: * (1 - 0.588^2)^(1/6) = 0.931672 -> C_N = -0.614417;
+    # N = 0.5 * 1 * 200^2 * 21 * C_N.
     _, fy, fz, _, _, _ = FINS.wrench(-200.0, 0.0, 0.0, (D10, 0.0, 0.0, 0.0), 1.0, 1.0, MU, 340.0, X_CM)
     normal = -258055.15
     assert fz == pytest.approx(normal * math.sqrt(0.5), rel=1e-6)

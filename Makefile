@@ -1,0 +1,35 @@
+# Every target bootstraps .venv on a fresh machine; the stamp makes it a no-op when nothing changed.
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+MISSION ?= missions/f9_downrange.yaml
+OUT ?= runs/$(notdir $(basename $(MISSION)))
+
+.PHONY: fly simulate test lint bench clean
+
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	touch $(STAMP)
+
+# Until the flight software lands (issue 3), flying the default mission is the open-loop physics run.
+fly: $(STAMP)
+	$(BIN)/booster simulate $(MISSION) --out $(OUT)
+
+simulate: fly
+
+lint: $(STAMP)
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+	$(BIN)/mypy
+
+test: lint
+	$(BIN)/python -m pytest
+
+bench: $(STAMP)
+	$(BIN)/python benchmarks/bench_plant.py
+
+clean:
+	rm -rf runs .pytest_cache .mypy_cache .ruff_cache
