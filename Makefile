@@ -1,4 +1,5 @@
 # Every target bootstraps .venv on a fresh machine; the stamp makes it a no-op when nothing changed.
+# pip keeps no cache outside .venv (--no-cache-dir): the rerun wheel alone is hundreds of MB.
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
@@ -10,8 +11,8 @@ OUT ?= runs/$(notdir $(basename $(MISSION)))
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	$(BIN)/python -m pip install --quiet --no-cache-dir --upgrade pip
+	$(BIN)/python -m pip install --quiet --no-cache-dir -e '.[dev]'
 	touch $(STAMP)
 
 # Until the flight software lands (issue 3), flying the default mission is the open-loop physics run.

@@ -15,8 +15,9 @@ from collections import deque
 from dataclasses import dataclass
 from typing import Any, Protocol
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink.dialects.v20 import common as mavlink
+os.environ.setdefault("MAVLINK20", "1")  # for pymavlink.mavutil users in the same process
+# The development dialect: common plus AVAILABLE_MODES and CURRENT_MODE, which the FSW announces.
+from pymavlink.dialects.v20 import development as mavlink
 
 MavMessage = Any  # pymavlink's generated message classes carry no type information
 MAX_DATAGRAM = 65_535

@@ -43,10 +43,17 @@ def _serve(
         result = server.run()
     finally:
         wall = time.monotonic() - started
+        deadline = time.monotonic() + 1.0
+        while result_sent_notice(server) and not peer.statustexts and time.monotonic() < deadline:
+            time.sleep(0.01)  # let the peer read the closing STATUSTEXT before it stops listening
         peer.stop()
         peer.join(2.0)
         transport.close()
     return server, result, peer, wall
+
+
+def result_sent_notice(server: HilServer) -> bool:
+    return server.plant.finished is not None or server.plant.mission_time_s >= 1.0 - 1e-9
 
 
 def _reference_final_state() -> tuple[float, ...]:
