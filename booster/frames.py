@@ -6,6 +6,10 @@ from __future__ import annotations
 
 import math
 
+from booster.mission import GeoReference
+
+EARTH_RADIUS_M = 6_371_000.0  # mean Earth radius, the default of booster.mission.Environment
+
 Quat = tuple[float, float, float, float]
 Vec3 = tuple[float, float, float]
 
@@ -64,3 +68,34 @@ def tilt_rad(q: Quat) -> float:
     """Angle between the stage axis and the local vertical (up)."""
     bd = body_x_ned(q)[2]
     return math.acos(max(-1.0, min(1.0, -bd)))
+
+
+# --- GPS: NED through the mission's reference point, spherical Earth (one mapping for every process) ------
+def _wrap_lon_deg(lon_deg: float) -> float:
+    """Into [-180, 180)."""
+    return (lon_deg + 180.0) % 360.0 - 180.0
+
+
+def ned_to_geodetic(
+    pos_ned_m: Vec3, ref: GeoReference, earth_radius_m: float = EARTH_RADIUS_M
+) -> tuple[float, float, float]:
+    """(lat_deg, lon_deg, alt_m) of a NED offset from `ref`, spherical Earth, local tangent plane.
+
+    Small-offset mapping lat = lat0 + n / R, lon = lon0 + e / (R cos lat0), alt = ref.alt_m - d; exact
+    inverse of `geodetic_to_ned`, accurate as geography only for offsets much smaller than R. Longitude
+    is wrapped into [-180, 180); latitude is not clamped.
+    """
+    n_m, e_m, d_m = pos_ned_m
+    lat_deg = ref.lat_deg + math.degrees(n_m / earth_radius_m)
+    lon_deg = ref.lon_deg + math.degrees(e_m / (earth_radius_m * math.cos(math.radians(ref.lat_deg))))
+    return lat_deg, _wrap_lon_deg(lon_deg), ref.alt_m - d_m
+
+
+def geodetic_to_ned(
+    lat_deg: float, lon_deg: float, alt_m: float, ref: GeoReference, earth_radius_m: float = EARTH_RADIUS_M
+) -> Vec3:
+    """Inverse of `ned_to_geodetic`; the longitude difference is taken the short way round."""
+    n_m = math.radians(lat_deg - ref.lat_deg) * earth_radius_m
+    dlon_deg = _wrap_lon_deg(lon_deg - ref.lon_deg)
+    e_m = math.radians(dlon_deg) * earth_radius_m * math.cos(math.radians(ref.lat_deg))
+    return n_m, e_m, ref.alt_m - alt_m

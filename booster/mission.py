@@ -7,6 +7,7 @@ Angles are degrees in the file (keys ending `_deg`) and radians everywhere else:
 
 from __future__ import annotations
 
+import copy
 import math
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -338,15 +339,24 @@ class Mission(_Model):
                 f"initial_state.mass_kg ({self.initial_state.mass_kg}) must exceed vehicle.dry_mass_kg "
                 f"({self.vehicle.dry_mass_kg})"
             )
-        from booster.protocol import Channel  # local: keeps the schema importable on its own
+        from booster.protocol import CHANNEL_RANGE, ENGINE_COUNTS, Channel  # local: no import cycle
 
+        previous_t_s = 0.0
         for index, step in enumerate(self.open_loop.schedule):
-            for key in step.controls:
+            where = f"open_loop.schedule[{index}]"
+            if step.t_s < previous_t_s:
+                raise ValueError(f"{where}.t_s ({step.t_s}) is earlier than the step before ({previous_t_s})")
+            previous_t_s = step.t_s
+            for key, value in step.controls.items():
                 if key not in Channel.__members__:
                     raise ValueError(
-                        f"open_loop.schedule[{index}].controls: unknown channel {key!r}, "
-                        f"allowed {sorted(Channel.__members__)}"
+                        f"{where}.controls: unknown channel {key!r}, allowed {sorted(Channel.__members__)}"
                     )
+                low, high = CHANNEL_RANGE[Channel[key]]
+                if not low <= value <= high:
+                    raise ValueError(f"{where}.controls.{key} = {value} outside [{low}, {high}]")
+                if Channel[key] is Channel.ENGINES and value not in ENGINE_COUNTS:
+                    raise ValueError(f"{where}.controls.ENGINES = {value}, allowed {ENGINE_COUNTS}")
         return self
 
     @property
@@ -378,10 +388,10 @@ def _apply_override(data: dict[str, Any], assignment: str) -> None:
     path, raw = assignment.split("=", 1)
     keys = path.strip().split(".")
     node: Any = data
-    for key in keys[:-1]:
-        if not isinstance(node, dict):
-            raise MissionError(f"--set {assignment!r}: {key!r} is not a mapping")
+    for depth, key in enumerate(keys[:-1]):
         node = node.setdefault(key, {})
+        if not isinstance(node, dict):
+            raise MissionError(f"--set {assignment!r}: {'.'.join(keys[: depth + 1])} is not a mapping")
     if not isinstance(node, dict):
         raise MissionError(f"--set {assignment!r}: {keys[-1]!r} is not under a mapping")
     node[keys[-1]] = yaml.safe_load(raw)
@@ -390,6 +400,7 @@ def _apply_override(data: dict[str, Any], assignment: str) -> None:
 def parse_mission(data: Any, source: str = "<mission>", overrides: tuple[str, ...] = ()) -> Mission:
     if not isinstance(data, dict):
         raise MissionError(f"{source}: the top level must be a mapping, got {type(data).__name__}")
+    data = copy.deepcopy(data)  # overrides must not leak into the caller's mapping
     for assignment in overrides:
         _apply_override(data, assignment)
     try:

@@ -148,14 +148,16 @@ def validate_controls(controls: tuple[float, ...] | list[float], *, ideal_wrench
         )
     values = [float(v) for v in controls]
     for index, value in enumerate(values):
-        if not math.isfinite(value):
-            raise ActuatorValueError(f"HIL_ACTUATOR_CONTROLS.controls[{index}] is not finite ({value})")
         if ideal_wrench and index <= WrenchChannel.MZ:
             low, high = -1.0, 1.0
             name = WrenchChannel(index).name
         else:
             low, high = CHANNEL_RANGE[Channel(index)]
             name = Channel(index).name
+        if not math.isfinite(value):
+            raise ActuatorValueError(
+                f"HIL_ACTUATOR_CONTROLS.controls[{index}] ({name}) is not finite ({value})"
+            )
         if not low <= value <= high:
             raise ActuatorValueError(
                 f"HIL_ACTUATOR_CONTROLS.controls[{index}] ({name}) = {value} outside [{low}, {high}]"

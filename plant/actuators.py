@@ -93,6 +93,13 @@ def lag_rate_limited(current: float, command: float, alpha: float, max_step: flo
     return current + change
 
 
+_TIME_EPS_S = 1e-9  # step counts of dt accumulate round-off; a switch due at step N must happen at N
+
+
+def _latch(fraction: float) -> float:
+    return 1.0 if fraction >= 1.0 - _TIME_EPS_S else fraction
+
+
 def _clamp(value: float, low: float, high: float) -> float:
     return low if value < low else high if value > high else value
 
@@ -141,9 +148,9 @@ class ActuatorModel:
             gas[i] += (_clamp(cmd.cold_gas[i], -1.0, 1.0) - gas[i]) * self._gas_alpha
         # Deployment is one-way: grid fins and legs latch once out.
         if cmd.fins_deploy or state.fins_deployed > 0.0:
-            state.fins_deployed = min(1.0, state.fins_deployed + self._fin_deploy_step)
+            state.fins_deployed = _latch(state.fins_deployed + self._fin_deploy_step)
         if cmd.legs_deploy or state.legs_deployed > 0.0:
-            state.legs_deployed = min(1.0, state.legs_deployed + self._leg_deploy_step)
+            state.legs_deployed = _latch(state.legs_deployed + self._leg_deploy_step)
 
     def _step_engines(
         self, state: ActuatorState, cmd: ActuatorCommand, propellant_left: bool, dt: float
@@ -153,16 +160,17 @@ class ActuatorModel:
             state.engines_lit = 0
             state.ignition_target = 0
             state.ignition_remaining_s = 0.0
-        elif wanted < state.engines_lit:
+        elif wanted <= state.engines_lit:
             state.engines_lit = wanted  # shutting engines down is immediate
-            state.ignition_target = 0
+            state.ignition_target = 0  # and an ignition abandoned half-way starts over next time
+            state.ignition_remaining_s = 0.0
         elif wanted > state.engines_lit:
             if state.ignition_target != wanted:
                 state.ignition_target = wanted
                 state.ignition_remaining_s = self._ignition_delay_s
                 state.ignitions += 1
             state.ignition_remaining_s -= dt
-            if state.ignition_remaining_s <= 0.0:
+            if state.ignition_remaining_s <= _TIME_EPS_S:
                 if state.engines_lit == 0:
                     state.throttle = self._min_throttle  # a lit engine starts at its lowest setting
                 state.engines_lit = wanted

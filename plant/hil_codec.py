@@ -10,10 +10,11 @@ from __future__ import annotations
 import math
 
 from booster import protocol as p
+from booster.frames import ned_to_geodetic
 from booster.link import MavMessage, mavlink
 from booster.mission import GeoReference
 from plant import dynamics as dx
-from plant.sensors import ImuSample, SensorFrame, ned_to_geodetic
+from plant.sensors import ImuSample, SensorFrame
 from plant.simulation import FrameOutput, TruthSample
 
 _INT16 = 32767

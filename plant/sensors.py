@@ -25,12 +25,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from booster.mission import GeoReference, Sensors
+from booster.frames import EARTH_RADIUS_M, ned_to_geodetic
+from booster.mission import Sensors
 
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
 
-EARTH_RADIUS_M = 6_371_000.0  # mean Earth radius, same default as booster.mission.Environment
 MAG_NOISE_GAUSS = 0.002  # 1-sigma white noise per magnetometer axis (typical MEMS, e.g. HMC5883L ~2 mG)
 GPS_SATELLITES = 12
 
@@ -125,36 +125,6 @@ class SensorFrame:
 # ---------------------------------------------------------------------------------------------
 # Pure conversions
 # ---------------------------------------------------------------------------------------------
-
-
-def _wrap_lon_deg(lon_deg: float) -> float:
-    """Into [-180, 180)."""
-    return (lon_deg + 180.0) % 360.0 - 180.0
-
-
-def ned_to_geodetic(
-    pos_ned_m: Vec3, ref: GeoReference, earth_radius_m: float = EARTH_RADIUS_M
-) -> tuple[float, float, float]:
-    """(lat_deg, lon_deg, alt_m) of a NED offset from `ref`, spherical Earth, local tangent plane.
-
-    Small-offset mapping lat = lat0 + n / R, lon = lon0 + e / (R cos lat0), alt = ref.alt_m - d; exact
-    inverse of `geodetic_to_ned`, accurate as geography only for offsets much smaller than R. Longitude
-    is wrapped into [-180, 180); latitude is not clamped.
-    """
-    n_m, e_m, d_m = pos_ned_m
-    lat_deg = ref.lat_deg + math.degrees(n_m / earth_radius_m)
-    lon_deg = ref.lon_deg + math.degrees(e_m / (earth_radius_m * math.cos(math.radians(ref.lat_deg))))
-    return lat_deg, _wrap_lon_deg(lon_deg), ref.alt_m - d_m
-
-
-def geodetic_to_ned(
-    lat_deg: float, lon_deg: float, alt_m: float, ref: GeoReference, earth_radius_m: float = EARTH_RADIUS_M
-) -> Vec3:
-    """Inverse of `ned_to_geodetic`; the longitude difference is taken the short way round."""
-    n_m = math.radians(lat_deg - ref.lat_deg) * earth_radius_m
-    dlon_deg = _wrap_lon_deg(lon_deg - ref.lon_deg)
-    e_m = math.radians(dlon_deg) * earth_radius_m * math.cos(math.radians(ref.lat_deg))
-    return n_m, e_m, ref.alt_m - alt_m
 
 
 def pressure_altitude_m(pressure_pa: float) -> float:

@@ -11,6 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from booster.frames import geodetic_to_ned, ned_to_geodetic
 from booster.mission import Barometer, GeoReference, Gps, Imu, RadarAltimeter, Sensors
 from plant.sensors import (
     EARTH_RADIUS_M,
@@ -18,8 +19,6 @@ from plant.sensors import (
     SensorSuite,
     SensorTruth,
     Vec3,
-    geodetic_to_ned,
-    ned_to_geodetic,
     pressure_altitude_m,
 )
 
