@@ -18,27 +18,31 @@ if str(REPO_ROOT) not in sys.path:
 import cProfile  # noqa: E402
 import json  # noqa: E402
 import multiprocessing as mp  # noqa: E402
+import os  # noqa: E402
 import platform  # noqa: E402
 import pstats  # noqa: E402
+import shutil  # noqa: E402
 import subprocess  # noqa: E402
 import tempfile  # noqa: E402
 import threading  # noqa: E402
 import time  # noqa: E402
 from collections.abc import Callable, Sequence  # noqa: E402
 from dataclasses import dataclass  # noqa: E402
+from multiprocessing.connection import Connection  # noqa: E402
 from multiprocessing.synchronize import Event as EventType  # noqa: E402
 
 import numpy as np  # noqa: E402
 
 from booster import protocol as p  # noqa: E402
-from booster.link import MavEndpoint, UdpTransport, mavlink  # noqa: E402
+from booster.link import MavEndpoint, MavMessage, UdpTransport, mavlink  # noqa: E402
 from booster.mission import Mission, load_mission  # noqa: E402
 from booster.protocol import N_CHANNELS, Channel, validate_controls  # noqa: E402
 from plant.actuators import ActuatorCommand  # noqa: E402
 from plant.dynamics import rk4_step  # noqa: E402
 from plant.open_loop import OpenLoopResult, run_open_loop  # noqa: E402
-from plant.server import HilServer, ServerResult  # noqa: E402
-from plant.simulation import Plant  # noqa: E402
+from plant.server import HilServer, ServerResult, ServerStats  # noqa: E402
+from plant.simulation import FrameOutput, Plant, TruthSample, channel_scaling  # noqa: E402
+from plant.truth_log import TruthLog  # noqa: E402
 
 MISSIONS = REPO_ROOT / "missions"
 F9_DOWNRANGE = MISSIONS / "f9_downrange.yaml"
@@ -54,6 +58,7 @@ STEP_SAMPLES = 10_000  # rk4_step calls timed one by one
 FRAME_SAMPLES = 4_000  # Plant frames timed one by one
 WARMUP_FRAMES = 300  # 3 s: engine lit (1.5 s ignition delay), fins deployed (2 s), throttle settled
 OPEN_LOOP_REPEATS = 3
+HIL_FLIGHTS = 3
 PROFILE_TOP = 12
 
 WIDTH = 104
@@ -85,8 +90,7 @@ def table_header() -> None:
 def controls_command(mission: Mission, controls: list[float]) -> ActuatorCommand:
     ideal = mission.vehicle.actuators == "ideal_wrench"
     valid = validate_controls(controls, ideal_wrench=ideal)
-    plant_scaling = Plant(mission, seed=0).scaling
-    return ActuatorCommand.from_controls(valid, plant_scaling, ideal)
+    return ActuatorCommand.from_controls(valid, channel_scaling(mission), ideal)
 
 
 # --- 1. one physics step with all forces on -----------------------------------------------------------
@@ -169,10 +173,7 @@ def bench_physics_step() -> None:
         ("Plant.advance + observe, per frame", frame_us, 1),
         (f"Plant.advance + observe, per physics step (/{n})", frame_us, n),
     ):
-        print(
-            f"  {label:<44} {median(values) / scale:>10.1f} {percentile(values, 90) / scale:>10.1f} "
-            f"{len(values):>9}"
-        )
+        print(f"  {label:<44} {median(values) / scale:>10.1f} {percentile(values, 90) / scale:>10.1f} {len(values):>9}")
 
 
 # --- 2. open-loop real-time factor ----------------------------------------------------------------------
@@ -202,21 +203,35 @@ def bench_open_loop() -> None:
 
 
 # --- 3. HIL lockstep over real UDP ------------------------------------------------------------------------
-def fsw_peer(plant_port: int, ready: EventType) -> None:
-    """A minimal FSW in its own process: HEARTBEAT, then one HIL_ACTUATOR_CONTROLS per HIL_SENSOR."""
+def pin_to(cpu: int | None) -> None:
+    """Pin the calling thread (Linux: pid 0 is the calling thread) to one CPU; None leaves it free."""
+    if cpu is not None:
+        os.sched_setaffinity(0, {cpu})
+
+
+def fsw_peer(plant_port: int, ready: EventType, report: Connection, cpu: int | None) -> None:
+    """A minimal FSW in its own process: HEARTBEAT, then one HIL_ACTUATOR_CONTROLS per HIL_SENSOR.
+
+    Sends back (answers, seconds spent from a HIL_SENSOR datagram in hand to its answer sent).
+    """
+    pin_to(cpu)
     transport = UdpTransport(p.LOCALHOST, 0, remote=(p.LOCALHOST, plant_port))
     endpoint = MavEndpoint(transport, p.SYSID_VEHICLE, p.COMPID_AUTOPILOT)
+    mav = endpoint.mav
     controls = [0.0] * N_CHANNELS
     controls[Channel.SEPARATION] = 1.0
+    answers, busy_s = 0, 0.0
     ready.set()
-    endpoint.send(
-        endpoint.mav.heartbeat_encode(mavlink.MAV_TYPE_ROCKET, mavlink.MAV_AUTOPILOT_GENERIC, 0, 0, 0)
-    )
+    endpoint.send(mav.heartbeat_encode(mavlink.MAV_TYPE_ROCKET, mavlink.MAV_AUTOPILOT_GENERIC, 0, 0, 0))
     last_heard = time.monotonic()
     try:
         while time.monotonic() - last_heard < p.PEER_SILENT_S:
-            for message in endpoint.recv(0.5):
-                last_heard = time.monotonic()
+            data = transport.recv(0.5)
+            if data is None:
+                continue
+            t0 = time.perf_counter()
+            last_heard = time.monotonic()
+            for message in mav.parse_buffer(data) or ():
                 kind = message.get_type()
                 if kind == "HIL_SENSOR":
                     endpoint.send(
@@ -224,18 +239,164 @@ def fsw_peer(plant_port: int, ready: EventType) -> None:
                             message.time_usec, controls, p.HIL_MODE_ARMED, p.HIL_FLAG_LOCKSTEP
                         )
                     )
+                    answers += 1
+                    busy_s += time.perf_counter() - t0
                 elif kind == "STATUSTEXT" and str(message.text).startswith(
                     (p.PLANT_END_PREFIX, p.PLANT_TOUCHDOWN_PREFIX)
                 ):
                     return
     finally:
+        report.send((answers, busy_s))
+        report.close()
         endpoint.close()
+
+
+class Tally:
+    """Wall seconds summed per named part of the server's frame loop (instrumented run only)."""
+
+    def __init__(self) -> None:
+        self.total_s: dict[str, float] = {}
+        self.calls: dict[str, int] = {}
+
+    def add(self, part: str, seconds: float) -> None:
+        self.total_s[part] = self.total_s.get(part, 0.0) + seconds
+        self.calls[part] = self.calls.get(part, 0) + 1
+
+
+# The instrumented classes only wrap the real methods with a clock; they change no behaviour.
+class TimedPlant(Plant):
+    def __init__(self, mission: Mission, seed: int, tally: Tally) -> None:
+        super().__init__(mission, seed)
+        self.tally = tally
+
+    def advance(self, command: ActuatorCommand | None) -> None:
+        t0 = time.perf_counter()
+        super().advance(command)
+        self.tally.add("physics", time.perf_counter() - t0)
+
+    def observe(self) -> FrameOutput:
+        t0 = time.perf_counter()
+        out = super().observe()
+        self.tally.add("physics", time.perf_counter() - t0)
+        return out
+
+
+class TimedEndpoint(MavEndpoint):
+    def __init__(self, transport: UdpTransport, system_id: int, component_id: int, tally: Tally) -> None:
+        super().__init__(transport, system_id, component_id)
+        self.tally = tally
+
+    def send_bytes(self, data: bytes) -> None:
+        t0 = time.perf_counter()
+        super().send_bytes(data)
+        self.tally.add("sendto", time.perf_counter() - t0)
+
+    def _parse(self, data: bytes) -> list[MavMessage]:
+        t0 = time.perf_counter()
+        messages = super()._parse(data)
+        self.tally.add("parse", time.perf_counter() - t0)
+        return messages
+
+
+class TimedTruthLog(TruthLog):
+    def __init__(self, tally: Tally) -> None:
+        super().__init__()
+        self.tally = tally
+
+    def append(self, sample: TruthSample) -> None:
+        t0 = time.perf_counter()
+        super().append(sample)
+        self.tally.add("truth", time.perf_counter() - t0)
+
+
+class TimedHilServer(HilServer):
+    def __init__(self, plant: Plant, endpoint: MavEndpoint, tally: Tally) -> None:
+        super().__init__(plant, endpoint, record_exchange=True)
+        self.tally = tally
+        self.truth = TimedTruthLog(tally)
+
+    def _send_frame(self, out: FrameOutput) -> list[bytes]:
+        t0 = time.perf_counter()
+        packets = super()._send_frame(out)
+        self.tally.add("send_frame", time.perf_counter() - t0)
+        return packets
+
+    def _accept(self, message: MavMessage, frame_usec: int | None) -> bool:
+        t0 = time.perf_counter()
+        accepted = super()._accept(message, frame_usec)
+        self.tally.add("accept", time.perf_counter() - t0)
+        return accepted
 
 
 @dataclass(slots=True)
 class HilRun:
+    server: HilServer
     result: ServerResult | None = None
     error: BaseException | None = None
+    peer_answers: int = 0
+    peer_busy_s: float = 0.0
+
+    @property
+    def stats(self) -> ServerStats:
+        assert self.result is not None
+        return self.result.stats
+
+    @property
+    def per_frame_s(self) -> float:
+        return self.stats.wall_time_s / self.stats.hil_frames
+
+
+def run_lockstep(mission: Mission, tally: Tally | None, cpus: tuple[int, int] | None) -> HilRun:
+    """One lockstep flight: the server in a thread here, the FSW peer in a spawned process.
+
+    `cpus`: pin the server thread to the first CPU and the peer to the second; None lets the OS place them.
+    """
+    server_cpu, peer_cpu = cpus if cpus is not None else (None, None)
+    transport = UdpTransport(p.LOCALHOST, 0)
+    if tally is None:
+        endpoint = MavEndpoint(transport, p.SYSID_PLANT, p.COMPID_PLANT)
+        server = HilServer(Plant(mission, seed=1), endpoint, record_exchange=True)
+    else:
+        endpoint = TimedEndpoint(transport, p.SYSID_PLANT, p.COMPID_PLANT, tally)
+        server = TimedHilServer(TimedPlant(mission, 1, tally), endpoint, tally)
+    run = HilRun(server)
+    ctx = mp.get_context("spawn")
+    ready = ctx.Event()
+    report_in, report_out = ctx.Pipe(duplex=False)
+    peer = ctx.Process(target=fsw_peer, args=(transport.local_port, ready, report_out, peer_cpu), daemon=True)
+    peer.start()
+    report_out.close()
+    try:
+        deadline = time.monotonic() + 60.0
+        while not ready.wait(0.1):
+            if not peer.is_alive() or time.monotonic() > deadline:
+                raise RuntimeError(f"the FSW peer process did not start (exit code {peer.exitcode})")
+
+        def serve() -> None:
+            try:
+                pin_to(server_cpu)
+                run.result = server.run()
+            except BaseException as error:  # re-raised below in the main thread
+                run.error = error
+
+        # Started once the peer is up, so the server's wall time is the lockstep loop, not a process spawn.
+        thread = threading.Thread(target=serve, name="hil-server")
+        thread.start()
+        thread.join()
+    finally:
+        if report_in.poll(10.0 if peer.is_alive() else 0.0):
+            run.peer_answers, run.peer_busy_s = report_in.recv()
+        report_in.close()
+        peer.join(timeout=10.0)
+        if peer.is_alive():
+            peer.terminate()
+            peer.join(timeout=5.0)
+        endpoint.close()
+    if run.error is not None:
+        raise run.error
+    if run.result is None:
+        raise RuntimeError("the HIL server returned no result")
+    return run
 
 
 def step_frame_wall_per_frame(mission: Mission, command: ActuatorCommand, frames: int) -> float:
@@ -247,80 +408,125 @@ def step_frame_wall_per_frame(mission: Mission, command: ActuatorCommand, frames
     return (time.perf_counter() - t0) / frames
 
 
+@dataclass(frozen=True, slots=True)
+class Placement:
+    """One way of placing the plant's server thread and the FSW peer on the CPUs, and its flights."""
+
+    name: str
+    flights: list[HilRun]  # sorted by wall time
+    timed: HilRun  # the instrumented extra flight
+    tally: Tally
+
+    @property
+    def median_flight(self) -> HilRun:
+        return self.flights[len(self.flights) // 2]
+
+    @property
+    def exchange_ms(self) -> list[float]:
+        return [s * 1e3 for f in self.flights for s in f.stats.exchange_wall_s]  # pooled over the flights
+
+
+def fly(mission: Mission, name: str, cpus: tuple[int, int] | None) -> Placement:
+    flights = sorted((run_lockstep(mission, None, cpus) for _ in range(HIL_FLIGHTS)), key=lambda r: r.per_frame_s)
+    tally = Tally()
+    return Placement(name, flights, run_lockstep(mission, tally, cpus), tally)
+
+
+def breakdown(placement: Placement) -> list[tuple[str, float]]:
+    """Mean microseconds per frame of each part of the server's loop, from the instrumented flight."""
+    stats, tally = placement.timed.stats, placement.tally
+    n = stats.hil_frames
+    part = tally.total_s.get
+    waiting = sum(stats.exchange_wall_s) - part("parse", 0.0) - part("accept", 0.0)
+    parts = [
+        ("physics: Plant.advance + observe", part("physics", 0.0)),
+        ("truth log row (TruthLog.append)", part("truth", 0.0)),
+        ("encode + pack (HilEncoder, pymavlink)", part("send_frame", 0.0) - part("sendto", 0.0)),
+        (f"sendto ({tally.calls.get('sendto', 0) / n:.2f} datagrams per frame)", part("sendto", 0.0)),
+        ("wait for the answer (select/recv + peer)", waiting),
+        ("parse the answer (pymavlink)", part("parse", 0.0)),
+        ("validate + ActuatorCommand (_accept)", part("accept", 0.0)),
+    ]
+    parts.append(("rest of the loop", stats.wall_time_s - sum(seconds for _, seconds in parts)))
+    parts.append(("= wall per frame", stats.wall_time_s))
+    parts.append(("peer: parse, pack, send (overlaps the above)", placement.timed.peer_busy_s))
+    return [(label, seconds / n * 1e6) for label, seconds in parts]
+
+
 def bench_hil() -> None:
-    heading("3. HIL lockstep over UDP (thesis_openloop, 30 s; FSW peer in a separate process)")
+    heading(f"3. HIL lockstep over UDP (thesis_openloop, 30 s, {HIL_FLIGHTS} flights each; FSW peer in a process)")
     mission = load_mission(THESIS_OPENLOOP, overrides=(HIL_TIME_LIMIT,))
-    transport = UdpTransport(p.LOCALHOST, 0)
-    endpoint = MavEndpoint(transport, p.SYSID_PLANT, p.COMPID_PLANT)
-    plant = Plant(mission, seed=1)
-    server = HilServer(plant, endpoint, record_exchange=True)
-
-    ctx = mp.get_context("spawn")
-    ready = ctx.Event()
-    peer = ctx.Process(target=fsw_peer, args=(transport.local_port, ready), daemon=True)
-    peer.start()
-    holder = HilRun()
-    try:
-        if not ready.wait(60.0):
-            print("  the FSW peer did not start within 60 s; skipped")
-            return
-
-        def serve() -> None:
-            try:
-                holder.result = server.run()
-            except BaseException as error:  # reported below, not swallowed
-                holder.error = error
-
-        # Started once the peer is up, so the server's wall time is the lockstep loop, not a process spawn.
-        thread = threading.Thread(target=serve, name="hil-server")
-        thread.start()
-        thread.join()
-    finally:
-        peer.join(timeout=10.0)
-        if peer.is_alive():
-            peer.terminate()
-            peer.join(timeout=5.0)
-        endpoint.close()
-    if holder.error is not None:
-        raise holder.error
-    assert holder.result is not None
-    stats = holder.result.stats
-    frames = stats.hil_frames
-    wall = stats.wall_time_s
-    exchange_ms = [s * 1e3 for s in stats.exchange_wall_s]
-    per_frame_s = wall / frames
+    placements = [fly(mission, "scheduler", None)]
+    if hasattr(os, "sched_setaffinity"):
+        allowed = sorted(os.sched_getaffinity(0))
+        placements.append(fly(mission, "one CPU", (allowed[0], allowed[0])))
+        if len(allowed) > 1:
+            placements.append(fly(mission, "two CPUs", (allowed[0], allowed[1])))
+    frames = placements[0].median_flight.stats.hil_frames
     idle = controls_command(mission, [1.0 if i == Channel.SEPARATION else 0.0 for i in range(N_CHANNELS)])
-    physics_s = step_frame_wall_per_frame(mission, idle, frames)
-    overhead_ms = (per_frame_s - physics_s) * 1e3
+    physics_s = median([step_frame_wall_per_frame(mission, idle, frames) for _ in range(HIL_FLIGHTS)])
+
+    everything = [f for pl in placements for f in [*pl.flights, pl.timed]]
+    first = placements[0].median_flight
+    assert first.result is not None
     print(
-        f"  outcome {holder.result.outcome} ({holder.result.reason}); "
-        f"{plant.mission_time_s:.2f} s simulated; "
-        f"resends {stats.hil_resends}, stale {stats.stale_actuator_messages}, "
-        f"rejected {stats.rejected_actuator_messages}, malformed {stats.malformed_datagrams}"
+        f"  outcome {first.result.outcome} ({first.result.reason}), {first.server.plant.mission_time_s:.2f} s "
+        f"simulated; over all {len(everything)} flights: resends {sum(f.stats.hil_resends for f in everything)}, "
+        f"stale {sum(f.stats.stale_actuator_messages for f in everything)}, "
+        f"rejected {sum(f.stats.rejected_actuator_messages for f in everything)}, "
+        f"malformed {sum(f.stats.malformed_datagrams for f in everything)}"
     )
-    table_header()
-    row("frames", f"{frames}")
-    row("wall time", f"{wall:.3f} s")
-    row("frames per second", f"{frames / wall:.0f}")
-    row("lockstep real-time factor", f"{plant.mission_time_s / wall:.1f}x")
-    row("exchange (send -> accepted answer), median", f"{median(exchange_ms):.3f} ms", "", "UDP+MAVLink+peer")
-    row("exchange, mean", f"{float(np.mean(exchange_ms)):.3f} ms")
-    row("exchange, p99", f"{percentile(exchange_ms, 99):.3f} ms")
-    row("exchange, max", f"{max(exchange_ms):.3f} ms")
-    row("wall per frame, lockstep", f"{per_frame_s * 1e3:.3f} ms")
-    row("wall per frame, Plant.step_frame alone", f"{physics_s * 1e3:.3f} ms")
-    row(
+    print(
+        "  placement: 'scheduler' = server thread and FSW peer left to the OS; 'one CPU' = both pinned to the\n"
+        "  same CPU; 'two CPUs' = pinned to different CPUs"
+    )
+    names = [pl.name for pl in placements]
+    print(f"  {'':<44}" + "".join(f"{n:>16}" for n in names) + "  target")
+    print("  " + "-" * (WIDTH - 2))
+
+    def line(label: str, values: list[str], target: str = "") -> None:
+        print(f"  {label:<44}" + "".join(f"{v:>16}" for v in values) + f"  {target}")
+
+    def each(fmt: Callable[[Placement], str]) -> list[str]:
+        return [fmt(pl) for pl in placements]
+
+    line("frames per flight", each(lambda pl: f"{pl.median_flight.stats.hil_frames}"))
+    line("wall time, median flight", each(lambda pl: f"{pl.median_flight.stats.wall_time_s:.3f} s"))
+    line(
+        "wall time, fastest - slowest flight",
+        each(lambda pl: f"{pl.flights[0].stats.wall_time_s:.2f}-{pl.flights[-1].stats.wall_time_s:.2f} s"),
+    )
+    line("frames per second", each(lambda pl: f"{1.0 / pl.median_flight.per_frame_s:.0f}"))
+    line(
+        "lockstep real-time factor",
+        each(lambda pl: f"{pl.median_flight.server.plant.mission_time_s / pl.median_flight.stats.wall_time_s:.1f}x"),
+    )
+    line("exchanges (pooled over the flights)", each(lambda pl: f"{len(pl.exchange_ms)}"))
+    line("exchange (send -> accepted answer), median", each(lambda pl: f"{median(pl.exchange_ms):.3f} ms"))
+    line("exchange, mean", each(lambda pl: f"{float(np.mean(pl.exchange_ms)):.3f} ms"))
+    line("exchange, p99", each(lambda pl: f"{percentile(pl.exchange_ms, 99):.3f} ms"))
+    line("exchange, max", each(lambda pl: f"{max(pl.exchange_ms):.3f} ms"))
+    line("wall per frame, lockstep (median flight)", each(lambda pl: f"{pl.median_flight.per_frame_s * 1e3:.3f} ms"))
+    line("wall per frame, Plant.step_frame alone", [f"{physics_s * 1e3:.3f} ms"] * len(placements))
+    line(
         "overhead on top of the physics, per frame",
-        f"{overhead_ms:.3f} ms",
+        each(lambda pl: f"{(pl.median_flight.per_frame_s - physics_s) * 1e3:.3f} ms"),
         f"< {TARGET_HIL_OVERHEAD_MS:g} ms",
-        "lockstep - step_frame",
     )
-    row(
-        "  of which outside the exchange",
-        f"{overhead_ms - float(np.mean(exchange_ms)):.3f} ms",
-        "",
-        "encode/pack, validate, truth log",
+    line(
+        "  overhead, fastest - slowest flight",
+        each(
+            lambda pl: (
+                f"{(pl.flights[0].per_frame_s - physics_s) * 1e3:.3f}-"
+                f"{(pl.flights[-1].per_frame_s - physics_s) * 1e3:.3f}"
+            )
+        ),
     )
+    print()
+    print("  per-frame breakdown of the server loop (one more, instrumented flight per placement), us/frame:")
+    rows = [breakdown(pl) for pl in placements]
+    for i, (label, _) in enumerate(rows[0]):
+        line(f"  {label}", [f"{r[i][1]:.1f}" for r in rows])
 
 
 # --- 4. peak memory ---------------------------------------------------------------------------------------
@@ -339,19 +545,29 @@ imports = rss_mb()
 with tempfile.TemporaryDirectory() as tmp:
     run_open_loop(mission, seed=1, out_dir=Path(tmp))
 peak = rss_mb()
+with open("/proc/self/status") as status:
+    hwm = float(status.read().split("VmHWM:")[1].split()[0]) / 1024.0
 tracemalloc.start()
 with tempfile.TemporaryDirectory() as tmp:
     run_open_loop(mission, seed=1, out_dir=Path(tmp))
 _, traced_peak = tracemalloc.get_traced_memory()
 tracemalloc.stop()
-print(json.dumps({"base": base, "imports": imports, "peak": peak, "traced_peak": traced_peak / 2**20}))
+figures = {"base": base, "imports": imports, "peak": peak, "hwm": hwm, "traced_peak": traced_peak / 2**20}
+print(json.dumps(figures))
 """
 
 
 def bench_memory() -> None:
     heading("4. Peak memory (thesis_openloop open-loop run, fresh subprocess)")
+    command = [sys.executable, "-c", MEMORY_CHILD, str(REPO_ROOT), str(THESIS_OPENLOOP)]
+    # Linux carries a parent's ru_maxrss over fork + exec into the child (the high-water mark survives exec),
+    # so a direct child would report at least this benchmark's own footprint. Launching it from a small
+    # /bin/sh (which forks it, since a command follows) starts the high-water mark from the shell's few MB.
+    sh = shutil.which("sh")
+    if sh is not None:
+        command = [sh, "-c", '"$0" "$@"; exit $?', *command]
     done = subprocess.run(
-        [sys.executable, "-c", MEMORY_CHILD, str(REPO_ROOT), str(THESIS_OPENLOOP)],
+        command,
         capture_output=True,
         text=True,
         check=True,
@@ -361,17 +577,20 @@ def bench_memory() -> None:
     row("ru_maxrss, bare interpreter", f"{m['base']:.1f} MiB")
     row("ru_maxrss, after imports + mission load", f"{m['imports']:.1f} MiB")
     row("ru_maxrss, after the run (peak)", f"{m['peak']:.1f} MiB", f"< {TARGET_PEAK_MEMORY_MB:g} MB")
+    row("VmHWM (/proc/self/status), same point", f"{m['hwm']:.1f} MiB", "", "cross-check")
     row("tracemalloc peak of Python allocations", f"{m['traced_peak']:.1f} MiB", "", "during one run")
 
 
 # --- 5. profile -------------------------------------------------------------------------------------------
 def short_location(file_name: str, line: int, name: str) -> str:
+    if file_name in ("~", ""):  # a built-in: its name says it all
+        return name
     path = Path(file_name)
     try:
         where = str(path.resolve().relative_to(REPO_ROOT))
     except (ValueError, OSError):
-        where = path.name if file_name not in ("~", "") else ""
-    return f"{where}:{line}({name})" if where else name
+        where = path.name
+    return f"{where}:{line}({name})"
 
 
 def print_profile(stats: pstats.Stats, title: str, sort: Callable[[pstats.FunctionProfile], float]) -> None:

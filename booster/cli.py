@@ -73,9 +73,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_common(plant)
     from booster.protocol import LOCALHOST, PLANT_PORT
 
-    plant.add_argument(
-        "--port", type=int, default=PLANT_PORT, help="UDP port to listen on (0: pick a free one)"
-    )
+    plant.add_argument("--port", type=int, default=PLANT_PORT, help="UDP port to listen on (0: pick a free one)")
     plant.add_argument("--host", default=LOCALHOST, help="address to bind")
     plant.add_argument("--out", type=Path, default=Path("runs/plant"), help="where truth.csv goes")
     plant.add_argument("--realtime", action="store_true", help="pace to the wall clock instead of lockstep")

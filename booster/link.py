@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import contextlib
 import os
+import queue
 import select
 import socket
-from collections import deque
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -80,27 +80,33 @@ class UdpTransport:
 
 
 class MemoryTransport:
-    """One end of an in-process pipe; `MemoryTransport.pair()` gives both ends."""
+    """One end of an in-process pipe; `MemoryTransport.pair()` gives both ends. Thread-safe, so a plant and a
+    FSW can run in two threads exactly as they would over UDP, or one thread can step both."""
 
-    def __init__(self, inbox: deque[bytes], outbox: deque[bytes]) -> None:
+    def __init__(self, inbox: queue.SimpleQueue[bytes], outbox: queue.SimpleQueue[bytes]) -> None:
         self._inbox = inbox
         self._outbox = outbox
 
     @staticmethod
     def pair() -> tuple[MemoryTransport, MemoryTransport]:
-        a_to_b: deque[bytes] = deque()
-        b_to_a: deque[bytes] = deque()
+        a_to_b: queue.SimpleQueue[bytes] = queue.SimpleQueue()
+        b_to_a: queue.SimpleQueue[bytes] = queue.SimpleQueue()
         return MemoryTransport(b_to_a, a_to_b), MemoryTransport(a_to_b, b_to_a)
 
     def send(self, data: bytes) -> None:
-        self._outbox.append(bytes(data))
+        self._outbox.put(bytes(data))
 
     def recv(self, timeout_s: float) -> bytes | None:
-        # Single-threaded use: the other side has either sent already or will not during this call.
-        return self._inbox.popleft() if self._inbox else None
+        try:
+            if timeout_s <= 0.0:
+                return self._inbox.get_nowait()
+            return self._inbox.get(timeout=timeout_s)
+        except queue.Empty:
+            return None
 
     def close(self) -> None:
-        self._inbox.clear()
+        while not self._inbox.empty():
+            self._inbox.get_nowait()
 
 
 @dataclass(slots=True)
@@ -147,11 +153,7 @@ class MavEndpoint:
             self.mav.expected_length = mavlink.HEADER_LEN_V1 + 2
         if parsed is None or leftover or any(isinstance(m, mavlink.MAVLink_bad_data) for m in parsed):
             self.counters.malformed_datagrams += 1
-            return (
-                [m for m in parsed or () if not isinstance(m, mavlink.MAVLink_bad_data)]
-                if not leftover
-                else []
-            )
+            return [m for m in parsed or () if not isinstance(m, mavlink.MAVLink_bad_data)] if not leftover else []
         return list(parsed)
 
     def recv(self, timeout_s: float) -> list[MavMessage]:

@@ -137,9 +137,7 @@ class Vehicle(_Model):
     @model_validator(mode="after")
     def _consistent(self) -> Vehicle:
         if self.mass_full_kg <= self.dry_mass_kg:
-            raise ValueError(
-                f"mass_full_kg ({self.mass_full_kg}) must exceed dry_mass_kg ({self.dry_mass_kg})"
-            )
+            raise ValueError(f"mass_full_kg ({self.mass_full_kg}) must exceed dry_mass_kg ({self.dry_mass_kg})")
         if self.actuators == "ideal_wrench" and self.ideal_wrench is None:
             raise ValueError("actuators is 'ideal_wrench' but the ideal_wrench limits are missing")
         for name in ("x_cm_full_m", "x_cm_empty_m"):
@@ -158,6 +156,7 @@ class InitialState(_Model):
     mass_kg: PositiveFloat
     euler_deg: Vec3  # roll, pitch, yaw (display convention, 3-2-1)
     omega_b_deg_s: Vec3 = (0.0, 0.0, 0.0)
+    fins_deployed: bool = False  # grid fins already out at the start (a run that begins mid-descent)
     # Exactly one of these three: thesis table 3 (speed and angle of attack), body axes, or NED.
     speed_m_s: PositiveFloat | None = None
     alpha_deg: Finite | None = None
@@ -172,9 +171,7 @@ class InitialState(_Model):
             self.vel_ned_m_s is not None,
         ]
         if sum(given) != 1:
-            raise ValueError(
-                "give the velocity exactly one way: speed_m_s+alpha_deg, vel_body_m_s or vel_ned_m_s"
-            )
+            raise ValueError("give the velocity exactly one way: speed_m_s+alpha_deg, vel_body_m_s or vel_ned_m_s")
         if (self.speed_m_s is None) != (self.alpha_deg is None):
             raise ValueError("speed_m_s and alpha_deg go together")
         return self

@@ -143,9 +143,7 @@ class ActuatorValueError(ValueError):
 def validate_controls(controls: tuple[float, ...] | list[float], *, ideal_wrench: bool) -> list[float]:
     """Check a HIL_ACTUATOR_CONTROLS vector; raise `ActuatorValueError` naming the first bad channel."""
     if len(controls) != N_CHANNELS:
-        raise ActuatorValueError(
-            f"HIL_ACTUATOR_CONTROLS.controls has {len(controls)} values, expected {N_CHANNELS}"
-        )
+        raise ActuatorValueError(f"HIL_ACTUATOR_CONTROLS.controls has {len(controls)} values, expected {N_CHANNELS}")
     values = [float(v) for v in controls]
     for index, value in enumerate(values):
         if ideal_wrench and index <= WrenchChannel.MZ:
@@ -155,9 +153,7 @@ def validate_controls(controls: tuple[float, ...] | list[float], *, ideal_wrench
             low, high = CHANNEL_RANGE[Channel(index)]
             name = Channel(index).name
         if not math.isfinite(value):
-            raise ActuatorValueError(
-                f"HIL_ACTUATOR_CONTROLS.controls[{index}] ({name}) is not finite ({value})"
-            )
+            raise ActuatorValueError(f"HIL_ACTUATOR_CONTROLS.controls[{index}] ({name}) is not finite ({value})")
         if not low <= value <= high:
             raise ActuatorValueError(
                 f"HIL_ACTUATOR_CONTROLS.controls[{index}] ({name}) = {value} outside [{low}, {high}]"
@@ -165,15 +161,35 @@ def validate_controls(controls: tuple[float, ...] | list[float], *, ideal_wrench
     engines = values[Channel.ENGINES]
     if not ideal_wrench and engines not in ENGINE_COUNTS:
         raise ActuatorValueError(
-            f"HIL_ACTUATOR_CONTROLS.controls[{int(Channel.ENGINES)}] (ENGINES) = {engines}, "
-            f"allowed {ENGINE_COUNTS}"
+            f"HIL_ACTUATOR_CONTROLS.controls[{int(Channel.ENGINES)}] (ENGINES) = {engines}, allowed {ENGINE_COUNTS}"
         )
     return values
 
 
-# --- message rates (Hz) of the HIL link; the ground link's defaults are the FSW's parameters --------------
-HIL_SENSOR_RATE_IS_FRAME_RATE: Final = True  # one HIL_SENSOR per FSW frame, by contract
-HIL_STATE_QUATERNION_PER_FRAME: Final = True
+# --- ground link: default telemetry rates (Hz); SET_MESSAGE_INTERVAL changes them at run time -------------
+TELEMETRY_RATES_HZ: Final[dict[str, float]] = {
+    "HEARTBEAT": 1.0,
+    "SYS_STATUS": 1.0,
+    "ATTITUDE": 10.0,
+    "ATTITUDE_QUATERNION": 10.0,
+    "LOCAL_POSITION_NED": 10.0,
+    "GLOBAL_POSITION_INT": 5.0,
+    "VFR_HUD": 4.0,
+    "EXTENDED_SYS_STATE": 1.0,
+    "ESTIMATOR_STATUS": 2.0,
+    "ACTUATOR_OUTPUT_STATUS": 10.0,
+    "NAMED_VALUE_FLOAT": 5.0,  # every named value of the set at this rate
+    "CURRENT_MODE": 1.0,  # and at once on every mode change
+}
+MAV_TYPE_ROCKET: Final = 9
+MAV_AUTOPILOT_GENERIC: Final = 0
+MAV_MODE_FLAG_CUSTOM_MODE_ENABLED: Final = 1
+MAV_CMD_NAV_LAND: Final = 21  # the mission's landing-target item
+GCS_HEARTBEAT_TIMEOUT_S: Final = 5.0
+ARM_FORCE_MAGIC: Final = 21196  # MAV_CMD_COMPONENT_ARM_DISARM param2: arm or disarm regardless of checks
+MISSION_MAX_ITEMS: Final = 16  # the vehicle stores no more (MISSION_COUNT above: MAV_MISSION_NO_SPACE)
+MISSION_ITEM_TIMEOUT_S: Final = 0.5  # upload: the vehicle re-requests an item after this much silence
+MISSION_MAX_TRIES: Final = 5  # upload: requests per item before the vehicle gives up (MAV_MISSION_ERROR)
 
 # Lockstep link timing (wall clock): resend a frame whose answer is late; declare the peer silent after this.
 LOCKSTEP_RESEND_S: Final = 0.05

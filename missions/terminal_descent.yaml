@@ -1,5 +1,5 @@
 # A short mission for fast tests: the stage a few km up, falling engines-first at the speed a landing burn
-# starts at (FALCON9.md: 280-320 m/s at 4.2-5 km), grid fins and legs stowed, landing burn only.
+# starts at (FALCON9.md: 280-320 m/s at 4.2-5 km), grid fins out, legs stowed, landing burn only.
 name: terminal_descent
 description: Landing burn only, from 5 km and 290 m/s, onto the drone ship
 
@@ -63,6 +63,7 @@ initial_state:
   vel_ned_m_s: [15.0, -5.0, 290.0]
   euler_deg: [0.0, 88.0, 0.0]  # engines down, nose 2 deg off vertical
   omega_b_deg_s: [0.0, 0.0, 0.0]
+  fins_deployed: true          # out since the entry burn, as on a real descent
 
 environment:
   atmosphere: us76

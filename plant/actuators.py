@@ -34,11 +34,7 @@ class ActuatorCommand:
             if ideal_wrench
             else (0.0,) * 6
         )
-        f = (
-            (0.0, 0.0, 0.0, 0.0)
-            if ideal_wrench
-            else tuple(controls[c] * scaling.fin_max_rad for c in FIN_CHANNELS)
-        )
+        f = (0.0, 0.0, 0.0, 0.0) if ideal_wrench else tuple(controls[c] * scaling.fin_max_rad for c in FIN_CHANNELS)
         return ActuatorCommand(
             throttle=0.0 if ideal_wrench else controls[Channel.THROTTLE],
             gimbal_pitch_rad=0.0 if ideal_wrench else controls[Channel.GIMBAL_PITCH] * scaling.gimbal_max_rad,
@@ -152,9 +148,7 @@ class ActuatorModel:
         if cmd.legs_deploy or state.legs_deployed > 0.0:
             state.legs_deployed = _latch(state.legs_deployed + self._leg_deploy_step)
 
-    def _step_engines(
-        self, state: ActuatorState, cmd: ActuatorCommand, propellant_left: bool, dt: float
-    ) -> None:
+    def _step_engines(self, state: ActuatorState, cmd: ActuatorCommand, propellant_left: bool, dt: float) -> None:
         wanted = cmd.engines if propellant_left else 0
         if wanted == 0:
             state.engines_lit = 0

@@ -232,9 +232,7 @@ _Z_KINK: Final = 100_000.0
 _Z_HYDRO: Final = 110_000.0
 
 
-def _upper_table() -> tuple[
-    tuple[float, ...], tuple[tuple[float, float, float, float, float, float, float], ...]
-]:
+def _upper_table() -> tuple[tuple[float, ...], tuple[tuple[float, float, float, float, float, float, float], ...]]:
     """Per table interval (Z_0, c0..c3 of ln p in s = Z - Z_0, M_0, dM/dZ) for the 86-150 km interpolant.
 
     ln p is cubic Hermite between nodes. Slopes at nodes below 110 km are those of the parabola through the

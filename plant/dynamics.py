@@ -235,9 +235,6 @@ def rk4_step(model: RigidBodyModel, y: list[float], inp: StepInputs, h: float) -
     k3 = f([a + half * b for a, b in zip(y, k2, strict=True)], inp)
     k4 = f([a + h * b for a, b in zip(y, k3, strict=True)], inp)
     sixth = h / 6.0
-    out = [
-        a + sixth * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
-        for a, b1, b2, b3, b4 in zip(y, k1, k2, k3, k4, strict=True)
-    ]
+    out = [a + sixth * (b1 + 2.0 * b2 + 2.0 * b3 + b4) for a, b1, b2, b3, b4 in zip(y, k1, k2, k3, k4, strict=True)]
     normalise_quaternion(out)
     return out

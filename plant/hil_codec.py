@@ -101,15 +101,16 @@ class HilEncoder:
         )  # fmt: skip
 
     def frame_messages(self, out: FrameOutput) -> list[MavMessage]:
-        """Everything the FSW gets for one frame, sensors first and truth last."""
-        time_usec = out.truth.time_usec
-        messages = [self.hil_sensor(time_usec, out.sensors.imu, out.sensors)]
+        """Everything the FSW gets for one frame: GPS and radar first, so HIL_SENSOR (which triggers the
+        FSW's cycle) closes the frame's sensor data; the truth last, for logging."""
+        messages = []
         gps = self.gps_input(out.sensors)
         if gps is not None:
             messages.append(gps)
         radar = self.distance_sensor(out.sensors)
         if radar is not None:
             messages.append(radar)
+        messages.append(self.hil_sensor(out.truth.time_usec, out.sensors.imu, out.sensors))
         messages.append(self.hil_state_quaternion(out.truth))
         return messages
 

@@ -37,14 +37,10 @@ class OpenLoopResult:
     frames: int
 
 
-def run_open_loop(
-    mission: Mission, seed: int, out_dir: Path, duration_s: float | None = None
-) -> OpenLoopResult:
+def run_open_loop(mission: Mission, seed: int, out_dir: Path, duration_s: float | None = None) -> OpenLoopResult:
     plant = Plant(mission, seed)
     log = TruthLog()
-    limit_s = (
-        min(duration_s, mission.simulation.time_limit_s) if duration_s else mission.simulation.time_limit_s
-    )
+    limit_s = min(duration_s, mission.simulation.time_limit_s) if duration_s else mission.simulation.time_limit_s
     ideal = plant.ideal_wrench
     schedule_times = sorted({s.t_s for s in mission.open_loop.schedule})
     command: ActuatorCommand | None = None

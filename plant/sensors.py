@@ -352,9 +352,7 @@ class SensorSuite:
 
     def _measure_baro(self, truth: SensorTruth) -> BaroSample:
         noise = self._baro_noise.row()[0]
-        pressure_pa = max(
-            _BARO_MIN_PRESSURE_PA, truth.pressure_pa + self._baro_bias_pa + self._baro_noise_pa * noise
-        )
+        pressure_pa = max(_BARO_MIN_PRESSURE_PA, truth.pressure_pa + self._baro_bias_pa + self._baro_noise_pa * noise)
         return BaroSample(truth.t_s, pressure_pa, pressure_altitude_m(pressure_pa), truth.temperature_k)
 
     def _measure_gps(self, truth: SensorTruth) -> GpsSample:

@@ -176,9 +176,7 @@ class HilServer:
                 if out.touchdown is not None or out.timed_out:
                     self._send_frame(out)  # the FSW sees the last frame, then hears how it ended
                     break
-                problem = (
-                    self._realtime_exchange(out, deadline) if self.realtime else self._lockstep_exchange(out)
-                )
+                problem = self._realtime_exchange(out, deadline) if self.realtime else self._lockstep_exchange(out)
                 if problem is not None:
                     outcome, reason = "error", problem
                     log.error(problem)
@@ -191,9 +189,7 @@ class HilServer:
                 notice = f"{p.PLANT_TOUCHDOWN_PREFIX} {outcome} t={out.touchdown.time_s:.2f}"
             else:
                 outcome = "timeout"
-                reason = (
-                    f"no touchdown within the {self.plant.mission.simulation.time_limit_s:g} s time limit"
-                )
+                reason = f"no touchdown within the {self.plant.mission.simulation.time_limit_s:g} s time limit"
                 notice = f"{p.PLANT_END_PREFIX} timeout"
             for _ in range(3):  # UDP may drop one; the FSW de-duplicates by text
                 self.endpoint.send(statustext(notice))
@@ -233,9 +229,7 @@ def serve(
     transport: Transport | None = None,
 ) -> int:
     """Run the HIL server until touchdown, time limit or a lost FSW; 0 when landed, 1 otherwise."""
-    logging.basicConfig(
-        level=logging.INFO, format="%(asctime)s plant %(levelname)s %(message)s", stream=sys.stderr
-    )
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s plant %(levelname)s %(message)s", stream=sys.stderr)
     if transport is None:
         udp = UdpTransport(host, port)
         print(f"port {udp.local_port}", flush=True)  # first line on stdout, for launchers using --port 0

@@ -69,7 +69,7 @@ class Plant:
         self.dt_s = self.frame_dt_s / self.substeps
         self.model = RigidBodyModel(mission)
         self.actuator_model = ActuatorModel(mission.vehicle, self.dt_s)
-        self.actuators = ActuatorState()
+        self.actuators = ActuatorState(fins_deployed=1.0 if mission.initial_state.fins_deployed else 0.0)
         dispersed = initial_state(mission, dispersion_rng)
         self.state = dispersed.state
         env = mission.environment
@@ -90,9 +90,7 @@ class Plant:
         self._disturbance = env.disturbance_moment_b_n_m
         self._wrench_b: tuple[float, float, float, float, float, float] = (0.0,) * 6
         self._wind = self._wind_at(self.state, 0.0)
-        self.sensors = SensorSuite(
-            mission.sensors, mission.fsw.rate_hz, sensor_rng, earth_radius_m=env.earth_radius_m
-        )
+        self.sensors = SensorSuite(mission.sensors, mission.fsw.rate_hz, sensor_rng, earth_radius_m=env.earth_radius_m)
         self._thrust_per_engine_n = mission.vehicle.engines.thrust_per_engine_n
         wrench = mission.vehicle.ideal_wrench
         self._wrench_scale = (*wrench.force_max_n, *wrench.moment_max_n_m) if wrench else (0.0,) * 6
@@ -204,9 +202,7 @@ class Plant:
                 temperature_k=truth.loads.air.temperature_k,
             )
         )
-        timed_out = (
-            self.finished is None and self.mission_time_s >= self.mission.simulation.time_limit_s - 1e-9
-        )
+        timed_out = self.finished is None and self.mission_time_s >= self.mission.simulation.time_limit_s - 1e-9
         return FrameOutput(sensors=sensors, truth=truth, touchdown=self.finished, timed_out=timed_out)
 
     def step_frame(self, command: ActuatorCommand | None) -> FrameOutput:

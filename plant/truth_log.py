@@ -14,6 +14,7 @@ from plant.touchdown import Touchdown
 
 COLUMNS = (
     "t_s",
+    "time_usec",  # the plant clock of the frame (HIL time_usec), for joining with the FSW's logs
     "pos_n_m",
     "pos_e_m",
     "pos_d_m",
@@ -68,6 +69,7 @@ def truth_row(sample: TruthSample) -> tuple[float, ...]:
     deg = math.degrees
     return (
         sample.t_s,
+        sample.time_usec,
         y[dx.POS_N],
         y[dx.POS_E],
         y[dx.POS_D],

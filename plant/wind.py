@@ -50,11 +50,7 @@ class WindProfilePoint:
     from_direction_deg: float
 
     def __post_init__(self) -> None:
-        if not (
-            math.isfinite(self.alt_m)
-            and math.isfinite(self.speed_m_s)
-            and math.isfinite(self.from_direction_deg)
-        ):
+        if not (math.isfinite(self.alt_m) and math.isfinite(self.speed_m_s) and math.isfinite(self.from_direction_deg)):
             raise ValueError(f"non-finite wind profile point: {self!r}")
         if self.speed_m_s < 0.0:
             raise ValueError(f"wind speed must be >= 0, got {self.speed_m_s}")
@@ -76,12 +72,8 @@ class SteadyWind:
             raise ValueError("wind profile altitudes must be strictly increasing")
         self._alts_m: list[float] = alts
         # Blowing TO = from + 180 deg, hence the minus signs.
-        self._north_m_s: list[float] = [
-            -p.speed_m_s * math.cos(math.radians(p.from_direction_deg)) for p in profile
-        ]
-        self._east_m_s: list[float] = [
-            -p.speed_m_s * math.sin(math.radians(p.from_direction_deg)) for p in profile
-        ]
+        self._north_m_s: list[float] = [-p.speed_m_s * math.cos(math.radians(p.from_direction_deg)) for p in profile]
+        self._east_m_s: list[float] = [-p.speed_m_s * math.sin(math.radians(p.from_direction_deg)) for p in profile]
 
     def velocity_ned_m_s(self, alt_m: float) -> Vec3:
         """Air velocity in NED at ``alt_m``; the vertical component is always 0."""
@@ -285,9 +277,7 @@ class DrydenTurbulence:
             raise ValueError(f"dt_s must be finite and > 0, got {dt_s}")
         p_lo, p_hi = _POE_PROBABILITY[-1], _POE_PROBABILITY[0]
         if not (p_lo <= probability_of_exceedance <= p_hi):
-            raise ValueError(
-                f"probability_of_exceedance must be in [{p_lo}, {p_hi}], got {probability_of_exceedance}"
-            )
+            raise ValueError(f"probability_of_exceedance must be in [{p_lo}, {p_hi}], got {probability_of_exceedance}")
         self._w20_m_s = w20_m_s
         self._dt_s = dt_s
         self._rng = rng

@@ -71,9 +71,7 @@ def test_simulate_with_a_bad_mission_returns_2_and_names_the_key(
     assert not (out / "truth.csv").exists()  # refused before any physics ran
 
 
-def test_simulate_with_a_missing_mission_returns_2(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
-) -> None:
+def test_simulate_with_a_missing_mission_returns_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     missing = tmp_path / "nowhere.yaml"
     assert main(["simulate", str(missing), "--out", str(tmp_path)]) == EXIT_USAGE
     assert str(missing) in capsys.readouterr().err

@@ -37,9 +37,7 @@ class EchoPeer(threading.Thread):
 
     def _answer(self, time_usec: int, controls: list[float]) -> None:
         self.endpoint.send(
-            mavlink.MAVLink_hil_actuator_controls_message(
-                time_usec, controls, p.HIL_MODE_ARMED, p.HIL_FLAG_LOCKSTEP
-            )
+            mavlink.MAVLink_hil_actuator_controls_message(time_usec, controls, p.HIL_MODE_ARMED, p.HIL_FLAG_LOCKSTEP)
         )
 
     def _send_garbage(self, time_usec: int) -> None:

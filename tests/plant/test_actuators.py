@@ -42,9 +42,7 @@ def _model(vehicle: Vehicle = VEHICLE) -> ActuatorModel:
     return ActuatorModel(vehicle, DT)
 
 
-def _run(
-    model: ActuatorModel, state: ActuatorState, cmd: ActuatorCommand, steps: int, fuel: bool = True
-) -> None:
+def _run(model: ActuatorModel, state: ActuatorState, cmd: ActuatorCommand, steps: int, fuel: bool = True) -> None:
     for _ in range(steps):
         model.step(state, cmd, fuel)
 

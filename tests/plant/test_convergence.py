@@ -40,9 +40,6 @@ def _fly(rate_hz: float) -> list[float]:
 def test_200_hz_matches_2_khz() -> None:
     coarse, fine = _fly(200.0), _fly(2000.0)
     assert math.dist(coarse[:3], fine[:3]) < 0.05  # 1.0 cm measured, over ~900 m flown: 5 cm allows 5e-5
-    pitch = [
-        math.degrees(thesis_pitch_rad((s[dx.Q_W], s[dx.Q_X], s[dx.Q_Y], s[dx.Q_Z]), 0.0))
-        for s in (coarse, fine)
-    ]
+    pitch = [math.degrees(thesis_pitch_rad((s[dx.Q_W], s[dx.Q_X], s[dx.Q_Y], s[dx.Q_Z]), 0.0)) for s in (coarse, fine)]
     assert abs(pitch[0] - pitch[1]) < 0.05  # 0.017 deg measured
     assert abs(coarse[dx.MASS] - fine[dx.MASS]) < 1e-6

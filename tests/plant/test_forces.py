@@ -23,9 +23,7 @@ RHO, MU, A = 0.05, 1.5e-5, 300.0
 D10 = math.radians(10.0)
 
 
-def fin_wrench(
-    u: float, v: float, w: float, d: tuple[float, float, float, float], rho: float = RHO, a: float = A
-):
+def fin_wrench(u: float, v: float, w: float, d: tuple[float, float, float, float], rho: float = RHO, a: float = A):
     return FINS.wrench(u, v, w, d, 1.0, rho, MU, a, X_CM)
 
 
@@ -63,9 +61,7 @@ def test_antisymmetric_pairs_are_pure_pitch_or_yaw(u: float) -> None:
     w=st.floats(-200.0, 200.0),
     d=st.tuples(*[st.floats(-0.4, 0.4)] * 4),
 )
-def test_fin_model_mirror_symmetry(
-    u: float, v: float, w: float, d: tuple[float, float, float, float]
-) -> None:
+def test_fin_model_mirror_symmetry(u: float, v: float, w: float, d: tuple[float, float, float, float]) -> None:
     # Mirroring in the x-z plane (y -> -y) maps fin 1 (45 deg) <-> 2 (135 deg) and 3 <-> 4, and each
     # fin's tangential direction onto minus its image's, so deflections change sign. The mirrored
     # wrench must come out mirrored: Fy, Mx, Mz flip sign, the rest stay.

@@ -59,9 +59,7 @@ def result_sent_notice(server: HilServer) -> bool:
 def _reference_final_state() -> tuple[float, ...]:
     """The same flight stepped in-process, no sockets: what every lockstep run must reproduce exactly."""
     plant = Plant(_mission(), SEED)
-    cmd = ActuatorCommand.from_controls(
-        validate_controls(SEPARATE_ONLY, ideal_wrench=False), plant.scaling, False
-    )
+    cmd = ActuatorCommand.from_controls(validate_controls(SEPARATE_ONLY, ideal_wrench=False), plant.scaling, False)
     out = plant.observe()
     while not out.timed_out:
         plant.advance(cmd)

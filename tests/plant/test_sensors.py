@@ -151,9 +151,7 @@ _OFFSET_M = st.floats(-1.0e6, 1.0e6, allow_nan=False)
     lon0=st.floats(-180.0, 180.0),
     alt0=st.floats(-500.0, 5000.0),
 )
-def test_geodetic_round_trip(
-    n_m: float, e_m: float, d_m: float, lat0: float, lon0: float, alt0: float
-) -> None:
+def test_geodetic_round_trip(n_m: float, e_m: float, d_m: float, lat0: float, lon0: float, alt0: float) -> None:
     ref = GeoReference(lat_deg=lat0, lon_deg=lon0, alt_m=alt0)
     lat, lon, alt = ned_to_geodetic((n_m, e_m, d_m), ref)
     assert -180.0 <= lon < 180.0  # wrapped, also across the antimeridian
@@ -330,9 +328,7 @@ def test_magnetometer_rotates_with_attitude(q_wxyz: Quat, expected_gauss: Vec3) 
             assert abs(got - want) < 0.01
 
 
-_UNIT_QUATS = st.tuples(*(st.floats(-1.0, 1.0) for _ in range(4))).filter(
-    lambda q: sum(c * c for c in q) > 0.01
-)
+_UNIT_QUATS = st.tuples(*(st.floats(-1.0, 1.0) for _ in range(4))).filter(lambda q: sum(c * c for c in q) > 0.01)
 
 
 @settings(max_examples=100, deadline=None)
@@ -357,16 +353,12 @@ def test_magnetometer_matches_quaternion_conjugation(q_raw: Quat) -> None:
 
 def test_baro_bias_is_constant_and_noise_has_its_sigma() -> None:
     truth_pa = 90_000.0
-    biased = _run(
-        _suite(_config(baro={"rate_hz": FRAME_HZ, "bias_pa": 20.0}), seed=1), 200, pressure_pa=truth_pa
-    )
+    biased = _run(_suite(_config(baro={"rate_hz": FRAME_HZ, "bias_pa": 20.0}), seed=1), 200, pressure_pa=truth_pa)
     errors = {f.baro.pressure_pa - truth_pa for f in biased if f.baro is not None}
     assert len(errors) == 1  # one turn-on draw, no walk
     assert 0.0 < abs(errors.pop()) < 100.0  # non-zero, within 5 sigma of 20 Pa
     sigma = 2.0
-    noisy = _run(
-        _suite(_config(baro={"rate_hz": FRAME_HZ, "noise_pa": sigma}), seed=2), 4000, pressure_pa=truth_pa
-    )
+    noisy = _run(_suite(_config(baro={"rate_hz": FRAME_HZ, "noise_pa": sigma}), seed=2), 4000, pressure_pa=truth_pa)
     pressures = np.array([f.baro.pressure_pa for f in noisy if f.baro is not None])
     assert len(pressures) == 4000
     # 4000 draws: standard errors 0.032 Pa (mean) and 1.1 % (std); 5 and 9 of them.

@@ -117,9 +117,7 @@ def test_vertical_speed_reported_is_the_down_velocity() -> None:
 )
 def test_speed_limits_decide_crashed_or_landed(down: float, north: float, east: float) -> None:
     result = _classify(vel_ned_m_s=(north, east, down))
-    too_fast = (
-        down > LIMITS.max_vertical_speed_m_s or math.hypot(north, east) > LIMITS.max_horizontal_speed_m_s
-    )
+    too_fast = down > LIMITS.max_vertical_speed_m_s or math.hypot(north, east) > LIMITS.max_horizontal_speed_m_s
     assert result.outcome == ("crashed" if too_fast else "landed"), result.outcome_reason
 
 

@@ -26,9 +26,7 @@ SQRT3 = math.sqrt(3.0)
 
 
 def _turb(seed: int = 1, w20: float = W20_LIGHT_M_S, dt: float = 0.01, p: float = 1e-3) -> DrydenTurbulence:
-    return DrydenTurbulence(
-        w20_m_s=w20, dt_s=dt, rng=np.random.default_rng(seed), probability_of_exceedance=p
-    )
+    return DrydenTurbulence(w20_m_s=w20, dt_s=dt, rng=np.random.default_rng(seed), probability_of_exceedance=p)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -169,9 +167,7 @@ def test_continuous_across_band_edges(boundary_ft: float, p: float) -> None:
     # 1e-6 ft either side: the slopes are at most ~1e-2 m/s per ft, so 1e-6 absolute is loose
     # enough for rounding yet catches any jump.
     assert turb.intensities_m_s(below) == pytest.approx(turb.intensities_m_s(above), abs=1e-6)
-    assert DrydenTurbulence.scale_lengths_m(below) == pytest.approx(
-        DrydenTurbulence.scale_lengths_m(above), abs=1e-6
-    )
+    assert DrydenTurbulence.scale_lengths_m(below) == pytest.approx(DrydenTurbulence.scale_lengths_m(above), abs=1e-6)
 
 
 def test_rejects_bad_arguments() -> None:

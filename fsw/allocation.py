@@ -1,0 +1,163 @@
+"""Control allocation: the desired body moment to engine gimbal, grid fins and cold-gas pods.
+
+Effectiveness comes from the FSW's model of the flight condition (thrust, dynamic pressure, Mach, flow
+direction, centre of mass): a 3 x 10 matrix B, moment per unit of each normalised actuator. Two strategies
+behind one interface, as PX4's allocators are:
+
+- `QpAllocator`: min |B u - m|^2 + w_e |u|^2 + w_r |u - u_prev|^2 subject to each actuator's range and the
+  change its rate limit allows in one frame, solved by OSQP, warm-started from the last solution.
+- `PinvAllocator`: the pseudo-inverse, clipped to the same bounds; the baseline.
+
+Both report the moment they achieved and what they could not allocate.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import osqp
+import scipy.sparse as sp
+
+from fsw.vehicle_model import FINS, VehicleModel
+
+# Variable layout: gimbal pitch, gimbal yaw, fins 1-4, cold gas 1z, 1y, 2z, 2y (all normalised -1..1)
+N_U = 10
+GIMBAL = slice(0, 2)
+FIN = slice(2, 6)
+GAS = slice(6, 10)
+
+
+@dataclass(frozen=True, slots=True)
+class FlightCondition:
+    thrust_n: float  # of the lit engines (0 when off)
+    dynamic_pressure_pa: float
+    mach: float
+    flow_sign: float  # sign of the body-axial airflow component u (-1 tail-first)
+    x_cm_m: float
+    fins_deployed: bool
+    cold_gas: bool
+
+
+@dataclass(frozen=True, slots=True)
+class Effectiveness:
+    B: np.ndarray  # (3, N_U): body moment (N m) per unit normalised command
+    available: np.ndarray  # (N_U,) bool
+    rate_per_s: np.ndarray  # (N_U,) normalised rate limit
+
+
+def effectiveness(model: VehicleModel, fc: FlightCondition) -> Effectiveness:
+    B = np.zeros((3, N_U))
+    available = np.zeros(N_U, dtype=bool)
+    lever = fc.x_cm_m - model.x_engine_m
+    if fc.thrust_n > 0.0:
+        # Small-angle gimbal moments: T L delta (see plant/dynamics.py for the sign convention).
+        B[1, 0] = fc.thrust_n * lever * model.gimbal_max_rad
+        B[2, 1] = fc.thrust_n * lever * model.gimbal_max_rad
+        available[GIMBAL] = True
+    if fc.fins_deployed and fc.dynamic_pressure_pa > 1.0:
+        per_rad = fc.dynamic_pressure_pa * model.fin_area_m2 * model.fin_slope_per_rad(fc.mach) * fc.flow_sign
+        d = model.fin_x_m - fc.x_cm_m
+        r = model.fin_r_m
+        for i, fin in enumerate(FINS):
+            n_y, n_z = fin.e_n
+            B[:, 2 + i] = per_rad * model.fin_max_rad * np.array([r, -d * n_z, d * n_y])
+        available[FIN] = True
+    if fc.cold_gas:
+        t = model.gas_thrust_n
+        d, r = model.gas_x_m - fc.x_cm_m, model.gas_r_m
+        B[:, 6] = (r * t, -d * t, 0.0)
+        B[:, 7] = (0.0, 0.0, d * t)
+        B[:, 8] = (-r * t, -d * t, 0.0)
+        B[:, 9] = (0.0, 0.0, d * t)
+        available[GAS] = True
+    rate = np.empty(N_U)
+    rate[GIMBAL] = model.gimbal_rate_rad_s / model.gimbal_max_rad
+    rate[FIN] = model.fin_rate_rad_s / model.fin_max_rad
+    rate[GAS] = 50.0  # valves: effectively unlimited at 100 Hz
+    return Effectiveness(B=B, available=available, rate_per_s=rate)
+
+
+@dataclass(frozen=True, slots=True)
+class AllocationResult:
+    u: np.ndarray  # normalised commands
+    achieved_n_m: np.ndarray
+    unallocated_n_m: np.ndarray
+    solve_time_s: float
+    ok: bool  # False: a non-finite request, or the QP failed and the clipped pseudo-inverse stood in
+
+
+def _bounds(eff: Effectiveness, u_prev: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    step = eff.rate_per_s * dt
+    low = np.maximum(-1.0, u_prev - step)
+    high = np.minimum(1.0, u_prev + step)
+    parked = u_prev - np.clip(u_prev, -step, step)  # unavailable: back to neutral at the rate limit
+    return np.where(eff.available, low, parked), np.where(eff.available, high, parked)
+
+
+def _request(moment_n_m: np.ndarray) -> tuple[np.ndarray, bool]:
+    """A non-finite request is refused: zero moment asked, and flagged."""
+    if np.all(np.isfinite(moment_n_m)):
+        return moment_n_m, True
+    return np.zeros(3), False
+
+
+class PinvAllocator:
+    def allocate(self, moment_n_m: np.ndarray, eff: Effectiveness, u_prev: np.ndarray, dt: float) -> AllocationResult:
+        started = time.perf_counter()
+        moment_n_m, valid = _request(moment_n_m)
+        low, high = _bounds(eff, u_prev, dt)
+        u = np.clip(np.linalg.pinv(eff.B) @ moment_n_m, low, high)
+        achieved = eff.B @ u
+        return AllocationResult(u, achieved, moment_n_m - achieved, time.perf_counter() - started, valid)
+
+
+class QpAllocator:
+    def __init__(self, w_effort: float, w_rate: float) -> None:
+        self.w_effort = w_effort
+        self.w_rate = w_rate
+        rows, cols = np.triu_indices(N_U)
+        order = np.lexsort((rows, cols))  # CSC order of the upper triangle: by column, then row
+        self._rows, self._cols = rows[order], cols[order]
+        pattern = sp.csc_matrix((np.ones(len(self._rows)), (self._rows, self._cols)), shape=(N_U, N_U))
+        self._solver = osqp.OSQP()
+        self._solver.setup(
+            P=pattern,
+            q=np.zeros(N_U),
+            A=sp.identity(N_U, format="csc"),
+            l=-np.ones(N_U),
+            u=np.ones(N_U),
+            verbose=False,
+            warm_starting=True,
+            polishing=False,
+            eps_abs=1e-5,
+            eps_rel=1e-5,
+            max_iter=200,
+        )
+        self._fallback = PinvAllocator()
+        self.failures = 0
+
+    def allocate(self, moment_n_m: np.ndarray, eff: Effectiveness, u_prev: np.ndarray, dt: float) -> AllocationResult:
+        started = time.perf_counter()
+        moment_n_m, valid = _request(moment_n_m)
+        low, high = _bounds(eff, u_prev, dt)
+        scale = max(float(np.max(np.abs(eff.B))), 1.0)
+        Bn = eff.B / scale
+        mn = moment_n_m / scale
+        reg = self.w_effort + self.w_rate
+        H = 2.0 * (Bn.T @ Bn + reg * np.eye(N_U))
+        f = -2.0 * (Bn.T @ mn + self.w_rate * u_prev)
+        self._solver.update(Px=H[self._rows, self._cols], q=f, l=low, u=high)
+        result = self._solver.solve()
+        status = result.info.status_val
+        solved = status in (osqp.constant("OSQP_SOLVED"), osqp.constant("OSQP_SOLVED_INACCURATE"))
+        if not solved or result.x is None or not np.all(np.isfinite(result.x)):
+            self.failures += 1
+            fallback = self._fallback.allocate(moment_n_m, eff, u_prev, dt)
+            return AllocationResult(
+                fallback.u, fallback.achieved_n_m, fallback.unallocated_n_m, time.perf_counter() - started, False
+            )
+        u = np.clip(np.asarray(result.x, dtype=float), low, high)  # ADMM meets bounds to its tolerance only
+        achieved = eff.B @ u
+        return AllocationResult(u, achieved, moment_n_m - achieved, time.perf_counter() - started, valid)

@@ -1,0 +1,321 @@
+"""Navigation: an error-state extended Kalman filter.
+
+Nominal state: position and velocity (NED), attitude (quaternion body-to-NED), accelerometer and gyro biases.
+Error state (15): dp, dv, dtheta (body axes), dba, dbg. Propagated on every IMU sample; corrected by GPS
+position and velocity, barometric and radar altitude, and the magnetometer, each at its own rate. Delayed
+measurements (GPS latency, radar latency) are compared with the estimate at their time of validity, kept in a
+short history, and the correction applied now: the usual approximation when the delay is short against the
+error dynamics. Every update is gated on its normalised innovation (chi-square, 99.9 %); a sensor frame with
+non-finite values is refused and counted, never propagated.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from booster.frames import Quat, Vec3, rotation_matrix
+from booster.mission import Sensors
+from fsw.vehicle_model import VehicleModel
+
+# Error-state layout (the one place that knows it)
+DP, DV, DTH, DBA, DBG = slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12), slice(12, 15)
+N_ERR = 15
+CHI2_999 = {1: 10.83, 3: 16.27, 6: 22.46}  # chi-square 99.9 % points per degrees of freedom
+HISTORY_S = 1.0
+BARO_FALLBACK_AFTER_S = 1.0  # the barometer is used only when GPS has been out this long
+GPS_RESET_AFTER_S = 5.0  # rejected that long: trust GPS again (a diverged filter, not a glitch)
+
+# ESTIMATOR_STATUS flags (MAVLink ESTIMATOR_STATUS_FLAGS)
+EST_ATTITUDE = 1
+EST_VELOCITY_HORIZ = 2
+EST_VELOCITY_VERT = 4
+EST_POS_HORIZ_ABS = 16
+EST_POS_VERT_ABS = 32
+EST_POS_VERT_AGL = 64
+EST_GPS_GLITCH = 1024
+EST_ACCEL_ERROR = 2048
+
+
+@dataclass(frozen=True, slots=True)
+class ImuReading:
+    t_s: float
+    accel_b_m_s2: Vec3
+    gyro_b_rad_s: Vec3
+    mag_b_gauss: Vec3
+
+
+@dataclass(frozen=True, slots=True)
+class GpsReading:
+    t_s: float  # time of validity
+    pos_ned_m: Vec3
+    vel_ned_m_s: Vec3
+    sigma_h_m: float
+    sigma_v_m: float
+    sigma_vel_m_s: float
+
+
+@dataclass(frozen=True, slots=True)
+class AltitudeReading:
+    t_s: float  # time of validity
+    alt_m: float  # geometric altitude of the vehicle origin above the deck
+    sigma_m: float
+
+
+@dataclass(slots=True)
+class InnovationStats:
+    """Normalised test ratios (innovation^2 / gate) of the last update of each kind; 1.0 is the gate."""
+
+    gps_pos: float = 0.0
+    gps_vel: float = 0.0
+    baro: float = 0.0
+    radar: float = 0.0
+    mag: float = 0.0
+    accepted: dict[str, int] = field(default_factory=lambda: dict.fromkeys(("gps", "baro", "radar", "mag"), 0))
+    rejected: dict[str, int] = field(default_factory=lambda: dict.fromkeys(("gps", "baro", "radar", "mag"), 0))
+    bad_frames: int = 0
+
+
+def _skew(v: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+def _quat_mul(a: Quat, b: Quat) -> Quat:
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return (
+        aw * bw - ax * bx - ay * by - az * bz,
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+    )
+
+
+def _quat_exp(rotation: np.ndarray) -> Quat:
+    angle = float(np.linalg.norm(rotation))
+    if angle < 1e-12:
+        return (1.0, 0.5 * rotation[0], 0.5 * rotation[1], 0.5 * rotation[2])
+    s = math.sin(0.5 * angle) / angle
+    return (math.cos(0.5 * angle), s * rotation[0], s * rotation[1], s * rotation[2])
+
+
+def _normalised(q: Quat) -> Quat:
+    n = math.sqrt(sum(c * c for c in q))
+    return (q[0] / n, q[1] / n, q[2] / n, q[3] / n)
+
+
+def _finite(*vectors: Vec3) -> bool:
+    return all(math.isfinite(c) for v in vectors for c in v)
+
+
+class Ekf:
+    def __init__(self, sensors: Sensors, model: VehicleModel, frame_dt_s: float) -> None:
+        self.model = model
+        imu = sensors.imu
+        dt = frame_dt_s
+        # Discrete process noise per IMU step. The IMU's white noise plus a floor for what a per-frame
+        # sample misses (vibration, the specific force changing within the frame).
+        accel_sigma = math.hypot(imu.accel_noise_m_s2, 0.05)
+        gyro_sigma = math.hypot(imu.gyro_noise_rad_s, 2e-4)
+        q = np.zeros(N_ERR)
+        q[DV] = (accel_sigma * dt) ** 2
+        q[DTH] = (gyro_sigma * dt) ** 2
+        q[DBA] = (max(imu.accel_bias_walk_m_s2_sqrt_s, 1e-5)) ** 2 * dt
+        q[DBG] = (max(imu.gyro_bias_walk_rad_s_sqrt_s, 1e-7)) ** 2 * dt
+        self._q_diag = np.diag(q)
+        self._bias_sigma = (max(imu.accel_bias_m_s2, 1e-3), max(imu.gyro_bias_rad_s, 1e-5))
+        self._mag_ned = np.array(sensors.magnetic_field_ned_gauss)
+        self._mag_sigma = 0.003
+        self.p = np.zeros(3)
+        self.v = np.zeros(3)
+        self.q: Quat = (1.0, 0.0, 0.0, 0.0)
+        self.ba = np.zeros(3)
+        self.bg = np.zeros(3)
+        self.P = np.eye(N_ERR)
+        self.omega_b = np.zeros(3)  # bias-corrected rate of the last IMU sample
+        self.specific_force_b = np.zeros(3)
+        self.t_s = 0.0
+        self.initialised = False
+        self.stats = InnovationStats()
+        self._history: deque[tuple[float, np.ndarray, np.ndarray]] = deque()
+        self._history_len = max(2, round(HISTORY_S / dt))
+        self._gps_rejected_since: float | None = None
+        self._last_gps_accept_s: float | None = None
+
+    # --- set-up ---------------------------------------------------------------------------------------
+    def initialise(
+        self, t_s: float, pos: Vec3, vel: Vec3, q: Quat, pos_sigma_m: Vec3, vel_sigma_m_s: float, att_sigma_rad: float
+    ) -> None:
+        self.t_s = t_s
+        self.p = np.array(pos, dtype=float)
+        self.v = np.array(vel, dtype=float)
+        self.q = _normalised(q)
+        self.ba = np.zeros(3)
+        self.bg = np.zeros(3)
+        sigma = np.zeros(N_ERR)
+        sigma[DP] = pos_sigma_m
+        sigma[DV] = vel_sigma_m_s
+        sigma[DTH] = att_sigma_rad
+        sigma[DBA] = self._bias_sigma[0]
+        sigma[DBG] = self._bias_sigma[1]
+        self.P = np.diag(sigma**2)
+        self._history.clear()
+        self.initialised = True
+
+    # --- propagation ------------------------------------------------------------------------------------
+    def propagate(self, imu: ImuReading, dt: float) -> bool:
+        """One IMU step; False (and nothing changes) when the sample is not finite."""
+        if not _finite(imu.accel_b_m_s2, imu.gyro_b_rad_s) or not math.isfinite(dt) or dt <= 0.0:
+            self.stats.bad_frames += 1
+            return False
+        a_b = np.array(imu.accel_b_m_s2) - self.ba
+        w_b = np.array(imu.gyro_b_rad_s) - self.bg
+        R = np.array(rotation_matrix(self.q))
+        g = self.model.gravity_m_s2(-float(self.p[2]))
+        acc_ned = R @ a_b + np.array([0.0, 0.0, g])
+        self.p = self.p + self.v * dt + 0.5 * acc_ned * dt * dt
+        self.v = self.v + acc_ned * dt
+        self.q = _normalised(_quat_mul(self.q, _quat_exp(w_b * dt)))
+        F = np.eye(N_ERR)
+        F[DP, DV] = np.eye(3) * dt
+        F[DV, DTH] = -R @ _skew(a_b) * dt
+        F[DV, DBA] = -R * dt
+        F[DTH, DTH] = np.eye(3) - _skew(w_b) * dt
+        F[DTH, DBG] = -np.eye(3) * dt
+        P = F @ self.P @ F.T + self._q_diag
+        self.P = 0.5 * (P + P.T)  # round-off must not make it asymmetric
+        self.omega_b = w_b
+        self.specific_force_b = a_b
+        self.t_s = imu.t_s
+        self._history.append((imu.t_s, self.p.copy(), self.v.copy()))
+        while len(self._history) > self._history_len:
+            self._history.popleft()
+        return True
+
+    def _at(self, t_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """Position and velocity estimate at an earlier time of validity (nearest stored sample)."""
+        if not self._history or t_s >= self._history[-1][0]:
+            return self.p, self.v
+        best = min(self._history, key=lambda item: abs(item[0] - t_s))
+        return best[1], best[2]
+
+    # --- correction -----------------------------------------------------------------------------------
+    def _update(self, kind: str, nu: np.ndarray, H: np.ndarray, R: np.ndarray) -> tuple[bool, float]:
+        S = H @ self.P @ H.T + R
+        S_inv = np.linalg.inv(S)
+        test = float(nu @ S_inv @ nu) / CHI2_999[len(nu)]
+        if test > 1.0:
+            self.stats.rejected[kind] += 1
+            return False, test
+        K = self.P @ H.T @ S_inv
+        dx = K @ nu
+        I_KH = np.eye(N_ERR) - K @ H
+        P = I_KH @ self.P @ I_KH.T + K @ R @ K.T  # Joseph form: stays positive definite
+        self.P = 0.5 * (P + P.T)
+        self.p = self.p + dx[DP]
+        self.v = self.v + dx[DV]
+        # The stored past estimates take the same correction, or a delayed measurement would keep seeing
+        # errors that have already been fixed.
+        for _, p_then, v_then in self._history:
+            p_then += dx[DP]
+            v_then += dx[DV]
+        self.q = _normalised(_quat_mul(self.q, _quat_exp(dx[DTH])))
+        self.ba = self.ba + dx[DBA]
+        self.bg = self.bg + dx[DBG]
+        self.stats.accepted[kind] += 1
+        return True, test
+
+    def update_gps(self, gps: GpsReading) -> bool:
+        if not _finite(gps.pos_ned_m, gps.vel_ned_m_s):
+            self.stats.bad_frames += 1
+            return False
+        p_then, v_then = self._at(gps.t_s)
+        nu = np.concatenate((np.array(gps.pos_ned_m) - p_then, np.array(gps.vel_ned_m_s) - v_then))
+        H = np.zeros((6, N_ERR))
+        H[0:3, DP] = np.eye(3)
+        H[3:6, DV] = np.eye(3)
+        sh, sv, svel = max(gps.sigma_h_m, 0.1), max(gps.sigma_v_m, 0.1), max(gps.sigma_vel_m_s, 0.01)
+        R = np.diag([sh**2, sh**2, sv**2, svel**2, svel**2, svel**2])
+        ok, test = self._update("gps", nu, H, R)
+        self.stats.gps_pos = test
+        self.stats.gps_vel = test
+        if ok:
+            self._gps_rejected_since = None
+            self._last_gps_accept_s = gps.t_s
+        else:
+            if self._gps_rejected_since is None:
+                self._gps_rejected_since = gps.t_s
+            elif gps.t_s - self._gps_rejected_since > GPS_RESET_AFTER_S:
+                # Rejected for seconds on end: the filter, not the receiver, is wrong. Start over from GPS.
+                self.p = np.array(gps.pos_ned_m)
+                self.v = np.array(gps.vel_ned_m_s)
+                self.P[0:6, :] = 0.0
+                self.P[:, 0:6] = 0.0
+                self.P[DP, DP] = np.diag([sh**2, sh**2, sv**2])
+                self.P[DV, DV] = np.eye(3) * svel**2
+                self._gps_rejected_since = None
+        return ok
+
+    def _update_altitude(self, kind: str, reading: AltitudeReading) -> bool:
+        if not math.isfinite(reading.alt_m):
+            self.stats.bad_frames += 1
+            return False
+        p_then, _ = self._at(reading.t_s)
+        nu = np.array([reading.alt_m - (-float(p_then[2]))])
+        H = np.zeros((1, N_ERR))
+        H[0, 2] = -1.0
+        ok, test = self._update(kind, nu, H, np.array([[reading.sigma_m**2]]))
+        setattr(self.stats, kind, test)
+        return ok
+
+    def update_baro(self, reading: AltitudeReading) -> bool:
+        """A fallback only: the barometer's bias (metres at altitude) would otherwise outweigh GPS."""
+        if self._last_gps_accept_s is not None and reading.t_s - self._last_gps_accept_s < BARO_FALLBACK_AFTER_S:
+            return False
+        return self._update_altitude("baro", reading)
+
+    def update_radar(self, reading: AltitudeReading) -> bool:
+        return self._update_altitude("radar", reading)
+
+    def update_mag(self, mag_b_gauss: Vec3) -> bool:
+        if not _finite(mag_b_gauss):
+            self.stats.bad_frames += 1
+            return False
+        R = np.array(rotation_matrix(self.q))
+        predicted = R.T @ self._mag_ned
+        nu = np.array(mag_b_gauss) - predicted
+        H = np.zeros((3, N_ERR))
+        H[:, DTH] = _skew(predicted)
+        ok, test = self._update("mag", nu, H, np.eye(3) * self._mag_sigma**2)
+        self.stats.mag = test
+        return ok
+
+    # --- outputs --------------------------------------------------------------------------------------
+    @property
+    def pos_sigma_m(self) -> tuple[float, float]:
+        """(horizontal, vertical) 1-sigma."""
+        return math.sqrt(max(self.P[0, 0], self.P[1, 1])), math.sqrt(self.P[2, 2])
+
+    def flags(self, radar_recent: bool) -> int:
+        flags = 0
+        if float(np.max(np.diag(self.P)[DTH])) < math.radians(3.0) ** 2:
+            flags |= EST_ATTITUDE
+        if max(self.P[3, 3], self.P[4, 4]) < 1.0:
+            flags |= EST_VELOCITY_HORIZ
+        if self.P[5, 5] < 1.0:
+            flags |= EST_VELOCITY_VERT
+        h, v = self.pos_sigma_m
+        if h < 10.0:
+            flags |= EST_POS_HORIZ_ABS
+        if v < 10.0:
+            flags |= EST_POS_VERT_ABS
+        if radar_recent:
+            flags |= EST_POS_VERT_AGL
+        if self._gps_rejected_since is not None:
+            flags |= EST_GPS_GLITCH
+        if self.stats.bad_frames:
+            flags |= EST_ACCEL_ERROR
+        return flags

@@ -1,0 +1,573 @@
+"""`booster fsw`: the fixed-rate executive. The only FSW module with sockets and clocks.
+
+One cycle per frame, its tasks in data-flow order from one table (task, divider, budget), every cycle timed.
+Lockstep: one cycle per HIL_SENSOR frame, answered with HIL_ACTUATOR_CONTROLS for that frame; a frame the
+plant resends (our answer was lost) gets the same answer again, not a second cycle. Until separation the
+frames are answered at most at the wall-clock rate, so a vehicle waiting on the pad for its operator does not
+spin the CPU or flood the ground station. Real time: the loop keeps its own period on the monotonic clock,
+sleeping to absolute deadlines, and uses the newest sensor data.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import logging
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from booster import protocol as p
+from booster.frames import geodetic_to_ned, ned_to_geodetic
+from booster.link import MavEndpoint, MavMessage, mavlink
+from booster.mission import Mission
+from booster.protocol import FlightMode
+from fsw.flight_software import FlightSoftware
+from fsw.ground_link import CommandResult, GroundLink, Telemetry
+from fsw.hil_io import HilDecoder, SensorFrame, TruthSample, actuator_message
+from fsw.params import ParamStore
+from fsw.sequencer import MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED
+
+log = logging.getLogger("booster.fsw")
+
+
+@dataclass(frozen=True, slots=True)
+class Task:
+    name: str
+    divider: int  # runs every `divider` cycles
+    budget_ms: float
+    run: Callable[[], None]
+
+
+@dataclass(slots=True)
+class TaskStats:
+    runs: int = 0
+    total_s: float = 0.0
+    max_s: float = 0.0
+    over_budget: int = 0
+
+
+@dataclass(slots=True)
+class LoopStats:
+    cycles: int = 0
+    deadline_misses: int = 0
+    exec_s: list[float] = field(default_factory=list)
+    jitter_s: list[float] = field(default_factory=list)
+    alloc_s: list[float] = field(default_factory=list)
+    tasks: dict[str, TaskStats] = field(default_factory=dict)
+    duplicate_frames: int = 0
+    hil_malformed: int = 0
+    gcs_malformed: int = 0
+
+    def summary(self, rate_hz: float) -> dict[str, object]:
+        def pct(values: list[float], q: float) -> float:
+            return float(np.percentile(values, q)) * 1e3 if values else 0.0
+
+        return {
+            "rate_hz": rate_hz,
+            "cycles": self.cycles,
+            "deadline_misses": self.deadline_misses,
+            "exec_time_p50_ms": pct(self.exec_s, 50),
+            "exec_time_p99_ms": pct(self.exec_s, 99),
+            "exec_time_max_ms": pct(self.exec_s, 100),
+            "jitter_p99_ms": pct(self.jitter_s, 99),
+            "alloc_solve_p50_ms": pct(self.alloc_s, 50),
+            "alloc_solve_p99_ms": pct(self.alloc_s, 99),
+            "duplicate_frames": self.duplicate_frames,
+            "hil_malformed_datagrams": self.hil_malformed,
+            "gcs_malformed_datagrams": self.gcs_malformed,
+            "tasks": {
+                name: {
+                    "runs": s.runs,
+                    "mean_ms": s.total_s / s.runs * 1e3 if s.runs else 0.0,
+                    "max_ms": s.max_s * 1e3,
+                    "over_budget": s.over_budget,
+                }
+                for name, s in self.tasks.items()
+            },
+        }
+
+
+class Commands:
+    """The ground link's view of the FSW: every command answered, none ignored."""
+
+    def __init__(self, fsw: FlightSoftware) -> None:
+        self.fsw = fsw
+
+    def arm(self, arm: bool, force: bool) -> CommandResult:
+        return CommandResult(*self.fsw.arm(arm, force))
+
+    def set_mode(self, mode: FlightMode) -> CommandResult:
+        return CommandResult(*self.fsw.request_mode(mode))
+
+    def mission_start(self) -> CommandResult:
+        return CommandResult(*self.fsw.mission_start())
+
+    def safe(self) -> CommandResult:
+        return CommandResult(*self.fsw.safe())
+
+    def set_target(self, lat_deg: float, lon_deg: float, alt_m: float) -> tuple[bool, str]:
+        if self.fsw.sequencer.mode in (FlightMode.LANDING_BURN, FlightMode.LANDED, FlightMode.SAFED):
+            return False, f"cannot move the target in {self.fsw.sequencer.mode.name}"
+        mission = self.fsw.mission
+        n, e, _ = geodetic_to_ned(
+            lat_deg, lon_deg, alt_m, mission.sensors.reference, mission.environment.earth_radius_m
+        )
+        if math.hypot(n, e) > 50_000.0:
+            return False, f"target {math.hypot(n, e) / 1000:.0f} km from the planned one: beyond divert capability"
+        self.fsw.guidance.target_ned_m = np.array([n, e, 0.0])
+        return True, "target set"
+
+    def target(self) -> tuple[float, float, float]:
+        mission = self.fsw.mission
+        t = self.fsw.guidance.target_ned_m
+        return ned_to_geodetic(
+            (float(t[0]), float(t[1]), 0.0), mission.sensors.reference, mission.environment.earth_radius_m
+        )
+
+
+class NavLog:
+    """Estimate, its covariance and the logged truth, one row per cycle after separation (nav.csv)."""
+
+    COLUMNS = (
+        "time_usec",
+        "t_s",
+        "mode",
+        "est_n_m",
+        "est_e_m",
+        "est_d_m",
+        "est_vn_m_s",
+        "est_ve_m_s",
+        "est_vd_m_s",
+        "est_qw",
+        "est_qx",
+        "est_qy",
+        "est_qz",
+        "sig_n_m",
+        "sig_e_m",
+        "sig_d_m",
+        "sig_vn_m_s",
+        "sig_ve_m_s",
+        "sig_vd_m_s",
+        "sig_att_x_rad",
+        "sig_att_y_rad",
+        "sig_att_z_rad",
+        "truth_n_m",
+        "truth_e_m",
+        "truth_d_m",
+        "truth_qw",
+        "truth_qx",
+        "truth_qy",
+        "truth_qz",
+        "exec_ms",
+    )
+
+    def __init__(self) -> None:
+        self.rows: list[tuple[float, ...]] = []
+        self.truth: dict[int, TruthSample] = {}  # HIL truth closes its frame after the cycle: joined on write
+
+    def append(self, fsw: FlightSoftware, time_usec: int, exec_s: float) -> None:
+        ekf = fsw.ekf
+        sig = np.sqrt(np.maximum(np.diag(ekf.P)[:9], 0.0))
+        self.rows.append((time_usec, fsw.t_s, int(fsw.sequencer.mode), *ekf.p, *ekf.v, *ekf.q, *sig, exec_s * 1e3))
+
+    def write(self, path: Path) -> None:
+        missing = (math.nan,) * 7
+        with path.open("w", newline="", encoding="utf-8") as handle:
+            writer = csv.writer(handle)
+            writer.writerow(self.COLUMNS)
+            for row in self.rows:
+                t = self.truth.get(int(row[0]))
+                truth = (*t.pos_ned_m, *t.q_wxyz) if t is not None else missing
+                full = (*row[:-1], *truth, row[-1])
+                writer.writerow(f"{v:.9g}" if isinstance(v, float) else v for v in full)
+
+
+@dataclass(frozen=True, slots=True)
+class ExecutiveTiming:
+    first_contact_s: float = p.FIRST_CONTACT_S
+    silent_s: float = p.PEER_SILENT_S
+    linger_s: float = 1.0  # keep talking to the ground after the plant ended, for its last telemetry
+
+
+class Executive:
+    def __init__(
+        self,
+        fsw: FlightSoftware,
+        plant: MavEndpoint,
+        ground: MavEndpoint,
+        *,
+        realtime: bool = False,
+        speed: float = 1.0,
+        timing: ExecutiveTiming = ExecutiveTiming(),
+        clock: Callable[[], float] = time.monotonic,
+        sleep: Callable[[float], None] = time.sleep,
+        pace_standby: bool = True,
+    ) -> None:
+        self.fsw = fsw
+        self.plant = plant
+        self.ground_endpoint = ground
+        self.commands = Commands(fsw)
+        self.ground = GroundLink(ground, fsw.params, self.commands)
+        self.realtime = realtime
+        self.speed = speed
+        self.timing = timing
+        self.clock = clock
+        self.sleep = sleep
+        self.pace_standby = pace_standby
+        self.decoder = HilDecoder(fsw.mission)
+        self.stats = LoopStats()
+        self.nav_log = NavLog()
+        self.period_s = fsw.frame_dt_s / speed
+        self._frame: SensorFrame | None = None
+        self._last_usec = -1
+        self._last_answer: bytes | None = None
+        self._plant_ended = ""
+        self._cycle_index = 0
+        self._announced = 0
+        self._param_snapshot = dict.fromkeys(fsw.params.names(), 0.0)
+        self.tasks = (
+            Task("read_sensors", 1, 0.1, self._task_read_sensors),
+            Task("estimate", 1, 0.8, fsw.task_estimate),
+            Task("predict", 50, 10.0, fsw.task_predict),
+            Task("sequence", 1, 0.1, fsw.task_sequence),
+            Task("guide", 1, 0.2, fsw.task_guide),
+            Task("control_allocate", 1, 0.8, fsw.task_control_and_allocate),
+            Task("command", 1, 0.1, fsw.task_command),
+        )
+        for task in self.tasks:
+            self.stats.tasks[task.name] = TaskStats()
+        self.stats.tasks["transmit"] = TaskStats()
+
+    # --- one cycle ----------------------------------------------------------------------------------------
+    def _task_read_sensors(self) -> None:
+        frame = self._frame
+        if frame is not None:
+            self.fsw.on_imu(frame.imu, frame.pressure_alt_m)
+
+    def _cycle(self) -> float:
+        started = self.clock()
+        for task in self.tasks:
+            if self._cycle_index % task.divider:
+                continue
+            t0 = time.perf_counter()
+            task.run()
+            elapsed = time.perf_counter() - t0
+            s = self.stats.tasks[task.name]
+            s.runs += 1
+            s.total_s += elapsed
+            s.max_s = max(s.max_s, elapsed)
+            if elapsed * 1e3 > task.budget_ms:
+                s.over_budget += 1
+        self._cycle_index += 1
+        self._announce_transitions()
+        if self.fsw.sequencer.in_flight or self.fsw.sequencer.mode in (FlightMode.LANDED, FlightMode.ABORT):
+            self.stats.alloc_s.append(self.fsw.out.alloc_solve_s)
+        return self.clock() - started
+
+    def _announce_transitions(self) -> None:
+        seq = self.fsw.sequencer
+        while seq.pending:
+            record = seq.pending.pop(0)
+            log.info("mode %s at t=%.2f s: %s", record.mode.name, record.t_start_s, record.reason)
+            self.ground.announce_mode(record.mode, record.reason)
+
+    def _params_changed(self) -> None:
+        current = {name: self.fsw.params[name] for name in self.fsw.params.names()}
+        if current != self._param_snapshot:
+            self._param_snapshot = current
+            self.fsw.params_changed()
+
+    def telemetry(self) -> Telemetry:
+        fsw, ekf = self.fsw, self.fsw.ekf
+        mission = fsw.mission
+        lat, lon, alt = ned_to_geodetic(
+            (float(ekf.p[0]), float(ekf.p[1]), float(ekf.p[2])),
+            mission.sensors.reference,
+            mission.environment.earth_radius_m,
+        )
+        stats = ekf.stats
+        sig_h, sig_v = ekf.pos_sigma_m if ekf.initialised else (math.inf, math.inf)
+        exec_s = self.stats.exec_s[-1] if self.stats.exec_s else 0.0
+        out = fsw.out
+        named = (
+            ("mach", out.mach),
+            ("qbar_pa", out.dynamic_pressure_pa),
+            ("prop_kg", fsw.mass_kg - fsw.model.dry_mass_kg),
+            ("pitch_deg", fsw.pitch_deg()),
+            ("pitch_sp", fsw.pitch_setpoint_deg()),
+            ("point_err", math.degrees(out.pointing_error_rad) if math.isfinite(out.pointing_error_rad) else -1.0),
+            ("unalloc_my", out.unallocated_n_m[1]),
+            ("thrust_n", fsw.thrust_cmd_n),
+            ("alloc_ms", out.alloc_solve_s * 1e3),
+            ("exec_ms", exec_s * 1e3),
+            ("miss_m", float(np.linalg.norm(fsw.guidance.impact_error_m()))),
+            ("inno_gps", stats.gps_pos),
+            ("inno_radar", stats.radar),
+            ("inno_mag", stats.mag),
+        )
+        omega = ekf.omega_b
+        return Telemetry(
+            time_boot_ms=round(fsw.t_s * 1e3),
+            time_usec=round(fsw.t_s * 1e6),
+            mode=fsw.sequencer.mode,
+            armed=fsw.sequencer.armed,
+            pos_ned_m=(float(ekf.p[0]), float(ekf.p[1]), float(ekf.p[2])),
+            vel_ned_m_s=(float(ekf.v[0]), float(ekf.v[1]), float(ekf.v[2])),
+            q_wxyz=ekf.q,
+            omega_b_rad_s=(float(omega[0]), float(omega[1]), float(omega[2])),
+            lat_deg=lat,
+            lon_deg=lon,
+            alt_m=alt,
+            airspeed_m_s=float(np.linalg.norm(ekf.v)),
+            throttle=fsw.controls[p.Channel.THROTTLE],
+            landed=fsw.sequencer.mode in (FlightMode.STANDBY, FlightMode.LANDED, FlightMode.SAFED),
+            estimator_flags=ekf.flags(fsw.t_s - fsw._last_radar_t_s < 1.0),
+            vel_ratio=stats.gps_vel,
+            pos_horiz_ratio=stats.gps_pos,
+            pos_vert_ratio=max(stats.gps_pos, stats.baro),
+            hagl_ratio=stats.radar,
+            pos_horiz_accuracy_m=sig_h,
+            pos_vert_accuracy_m=sig_v,
+            actuators=tuple(fsw.controls),
+            load_permille=min(1000, round(exec_s / self.period_s * 1000)),
+            named_values=named,
+        )
+
+    def _transmit(self) -> None:
+        t0 = time.perf_counter()
+        self._params_changed()
+        self.ground.service(self.fsw.t_s, self.telemetry())
+        elapsed = time.perf_counter() - t0
+        s = self.stats.tasks["transmit"]
+        s.runs += 1
+        s.total_s += elapsed
+        s.max_s = max(s.max_s, elapsed)
+
+    # --- plant messages -------------------------------------------------------------------------------------
+    def _route(self, message: MavMessage) -> bool:
+        """Handle a plant message; True when it is a HIL_SENSOR frame that needs a cycle."""
+        kind = message.get_type()
+        if kind == "HIL_SENSOR":
+            if message.time_usec == self._last_usec:
+                self.stats.duplicate_frames += 1
+                if self._last_answer is not None:
+                    self.plant.send_bytes(self._last_answer)  # our answer was lost: the same answer again
+                return False
+            if message.time_usec < self._last_usec:
+                return False  # stale, from before a resend we already answered
+            self._frame = self.decoder.sensor_frame(message)
+            return True
+        if kind == "GPS_INPUT":
+            self.fsw.on_gps(self.decoder.gps(message))
+        elif kind == "DISTANCE_SENSOR":
+            self.fsw.on_radar(*self.decoder.radar(message))
+        elif kind == "HIL_STATE_QUATERNION":
+            if self.fsw.separated:
+                truth = self.decoder.truth(message)
+                self.nav_log.truth[truth.time_usec] = truth
+        elif kind == "STATUSTEXT":
+            text = message.text if isinstance(message.text, str) else message.text.decode("ascii", "replace")
+            if text.startswith(p.PLANT_TOUCHDOWN_PREFIX):
+                self.fsw.plant_touchdown = True
+                self._plant_ended = text
+            elif text.startswith(p.PLANT_END_PREFIX):
+                self._plant_ended = text
+        return False
+
+    def _answer(self, lockstep: bool) -> None:
+        assert self._frame is not None
+        message = actuator_message(self._frame.time_usec, self.fsw.controls, self.fsw.sequencer.armed, lockstep)
+        self._last_answer = self.plant.pack(message)
+        self.plant.send_bytes(self._last_answer)
+        self._last_usec = self._frame.time_usec
+
+    def _hello(self) -> None:
+        self.plant.send(
+            mavlink.MAVLink_heartbeat_message(
+                p.MAV_TYPE_ROCKET, p.MAV_AUTOPILOT_GENERIC, 0, 0, 0, mavlink.MAV_STATE_STANDBY
+            )
+        )
+
+    def _finish_frame(self, lockstep: bool) -> None:
+        exec_s = self._cycle()
+        self.stats.cycles += 1
+        self.stats.exec_s.append(exec_s)
+        if exec_s > self.fsw.frame_dt_s:
+            self.stats.deadline_misses += 1
+        self._answer(lockstep)
+        if self.fsw.separated and self._frame is not None:
+            self.nav_log.append(self.fsw, self._frame.time_usec, exec_s)
+        self._transmit()
+
+    # --- loops ------------------------------------------------------------------------------------------
+    def run(self) -> str:
+        """Fly until the plant ends the run; returns why it ended."""
+        return self._realtime() if self.realtime else self._lockstep()
+
+    def _lockstep(self) -> str:
+        start = self.clock()
+        last_plant = None
+        next_hello = start
+        next_pace = start
+        while True:
+            now = self.clock()
+            if last_plant is None and now >= next_hello:
+                self._hello()
+                next_hello = now + 0.5
+            if last_plant is None and now - start > self.timing.first_contact_s:
+                return f"no plant contact within {self.timing.first_contact_s:g} s"
+            if last_plant is not None and now - last_plant > self.timing.silent_s:
+                return f"plant silent for {self.timing.silent_s:g} s"
+            messages = self.plant.recv(0.01)
+            due = False
+            for message in messages:
+                due = self._route(message) or due
+            if messages:
+                last_plant = self.clock()
+            if due:
+                if self.pace_standby and not self.fsw.separated:
+                    # On the pad: no faster than the wall clock.
+                    wait = next_pace - self.clock()
+                    if wait > 0.0:
+                        self.sleep(wait)
+                    next_pace = max(next_pace, self.clock()) + self.fsw.frame_dt_s
+                self._finish_frame(lockstep=True)
+            elif not messages:
+                self._transmit()  # keep the ground link alive between frames
+            if self._plant_ended:
+                return self._linger()
+
+    def _realtime(self) -> str:
+        next_deadline = self.clock()
+        start = next_deadline
+        last_plant: float | None = None
+        while True:
+            for _ in range(64):
+                messages = self.plant.recv(0.0)
+                if not messages:
+                    break
+                last_plant = self.clock()
+                for message in messages:
+                    self._route(message)
+            now = self.clock()
+            if last_plant is None:
+                if now - start > self.timing.first_contact_s:
+                    return f"no plant contact within {self.timing.first_contact_s:g} s"
+                self._hello()
+            elif now - last_plant > self.timing.silent_s:
+                return f"plant silent for {self.timing.silent_s:g} s"
+            if self._frame is not None:
+                self.stats.jitter_s.append(max(0.0, now - next_deadline))
+                self._finish_frame(lockstep=False)
+            if self._plant_ended:
+                return self._linger()
+            next_deadline += self.period_s
+            if self.clock() > next_deadline:
+                self.stats.deadline_misses += 1
+                next_deadline = self.clock()  # do not try to catch up with a burst of late cycles
+            else:
+                self.sleep(max(0.0, next_deadline - self.clock()))
+
+    def _linger(self) -> str:
+        # The run is over; the touchdown is recorded, the vehicle safed: say so, then let the GCS hear it.
+        if self.fsw.sequencer.mode == FlightMode.LANDING_BURN and self.fsw.plant_touchdown:
+            self.fsw.sequencer.enter(FlightMode.LANDED, self.fsw.t_s, "touchdown (leg contact)")
+        if self.fsw.sequencer.mode not in (FlightMode.SAFED,):
+            self.fsw.sequencer.armed = False
+            self.fsw.sequencer.enter(FlightMode.SAFED, self.fsw.t_s, "plant ended the run: safed")
+        self._announce_transitions()
+        end = self.clock() + self.timing.linger_s
+        while self.clock() < end:
+            self._transmit()
+            self.sleep(0.02)
+        return self._plant_ended
+
+    # --- outputs ------------------------------------------------------------------------------------------
+    def summary(self, ended: str) -> dict[str, object]:
+        seq = self.fsw.sequencer
+        modes = []
+        for record, following in zip(seq.history, [*seq.history[1:], None], strict=True):
+            modes.append(
+                {
+                    "mode": record.mode.name,
+                    "t_start_s": record.t_start_s,
+                    "t_end_s": following.t_start_s if following else self.fsw.t_s,
+                    "reason": record.reason,
+                }
+            )
+        self.stats.hil_malformed = self.plant.counters.malformed_datagrams
+        self.stats.gcs_malformed = self.ground_endpoint.counters.malformed_datagrams
+        return {
+            "mission": self.fsw.mission.name,
+            "controller": self.fsw.mission.fsw.controller,
+            "ended": ended,
+            "separation_t_s": self.fsw.separation_t_s,
+            "modes": modes,
+            "loop": self.stats.summary(
+                self.fsw.mission.fsw.rate_hz / self.speed if self.realtime else self.fsw.mission.fsw.rate_hz
+            ),
+            "estimator": {
+                "accepted": dict(self.fsw.ekf.stats.accepted),
+                "rejected": dict(self.fsw.ekf.stats.rejected),
+                "bad_frames": self.fsw.ekf.stats.bad_frames,
+            },
+            "allocator_failures": self.fsw.qp.failures,
+            "controller_rejected_inputs": self.fsw.attitude.rejected,
+            "gcs": {
+                "messages_sent": self.ground.stats.messages_sent,
+                "commands": self.ground.stats.commands,
+                "acks": self.ground.stats.acks,
+            },
+        }
+
+    def write_outputs(self, out_dir: Path, ended: str) -> None:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        self.nav_log.write(out_dir / "nav.csv")
+        (out_dir / "fsw.json").write_text(json.dumps(self.summary(ended), indent=2) + "\n", encoding="utf-8")
+
+
+def serve(
+    mission: Mission,
+    *,
+    plant_address: tuple[str, int],
+    gcs_address: tuple[str, int],
+    out_dir: Path,
+    realtime: bool,
+    speed: float,
+) -> int:
+    """Run the FSW against a plant and a ground station over UDP; 0 when the run ended in a landing."""
+    import sys
+
+    from booster.link import UdpTransport
+
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s fsw %(levelname)s %(message)s", stream=sys.stderr)
+    params = ParamStore(mission.fsw.parameters)
+    fsw = FlightSoftware(mission, params)
+    plant = MavEndpoint(UdpTransport(p.LOCALHOST, 0, remote=plant_address), p.SYSID_VEHICLE, p.COMPID_AUTOPILOT)
+    ground = MavEndpoint(UdpTransport(p.LOCALHOST, 0, remote=gcs_address), p.SYSID_VEHICLE, p.COMPID_AUTOPILOT)
+    executive = Executive(fsw, plant, ground, realtime=realtime, speed=speed)
+    log.info(
+        "%s: plant %s:%d, ground %s:%d, %s",
+        mission.name,
+        *plant_address,
+        *gcs_address,
+        "real time" if realtime else "lockstep",
+    )
+    ended = "interrupted"
+    try:
+        ended = executive.run()
+    finally:
+        executive.write_outputs(out_dir, ended)
+        plant.close()
+        ground.close()
+        log.info("%s: %s; %d cycles", mission.name, ended, executive.stats.cycles)
+    landed = fsw.plant_touchdown and ended.startswith(f"{p.PLANT_TOUCHDOWN_PREFIX} landed")
+    return 0 if landed else 1
+
+
+__all__ = ["MAV_RESULT_ACCEPTED", "MAV_RESULT_DENIED", "Executive", "ExecutiveTiming", "serve"]

@@ -1,0 +1,367 @@
+"""The flight software's cycle, as tasks the executive runs in data-flow order (see fsw/executive.py's table):
+estimate, predict, sequence, guide, control, allocate, command. No sockets and no clocks here: sensor readings
+come in, HIL actuator channels go out.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from booster.frames import quat_from_euler_rad, rotation_matrix, thesis_pitch_rad
+from booster.mission import Mission
+from booster.protocol import N_CHANNELS, Channel, FlightMode
+from fsw.allocation import FIN, GAS, GIMBAL, N_U, FlightCondition, PinvAllocator, QpAllocator, effectiveness
+from fsw.control import AttitudeController, AttitudeGains
+from fsw.estimator import AltitudeReading, Ekf, GpsReading, ImuReading
+from fsw.guidance import Guidance, GuidanceOutput, NavState, along_track
+from fsw.params import ParamStore
+from fsw.sequencer import (
+    MAV_RESULT_ACCEPTED,
+    Decision,
+    Sequencer,
+    aero_descent_direct,
+    entry_burn_done,
+    entry_burn_due,
+    landing_burn_due,
+    legs_due,
+    separation_clear,
+    touched_down,
+)
+from fsw.vehicle_model import VehicleModel, air_density_kg_m3, speed_of_sound_m_s
+
+LANDING_RESERVE_KG = 6000.0  # propellant the entry burn must leave for the landing burn
+LANDED_TO_SAFED_S = 2.0
+GEOPOTENTIAL_R_M = 6_356_766.0  # US76's radius for the geopotential altitude a barometer reports
+BARO_MAX_ALT_M = 20_000.0  # the ISA inversion a barometer uses is meaningful below this
+
+
+@dataclass(slots=True)
+class CycleOutputs:
+    """What one cycle decided, kept for telemetry and logging."""
+
+    guidance: GuidanceOutput | None = None
+    moment_cmd_n_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    unallocated_n_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    pointing_error_rad: float = math.pi
+    dynamic_pressure_pa: float = 0.0
+    mach: float = 0.0
+    alloc_solve_s: float = 0.0
+    alloc_ok: bool = True
+
+
+class FlightSoftware:
+    def __init__(self, mission: Mission, params: ParamStore) -> None:
+        if mission.vehicle.actuators != "full":
+            raise ValueError(
+                f"{mission.name}: the flight software flies the full actuator set; the ideal_wrench model is "
+                "driven by the thesis comparison (issue 5)"
+            )
+        self.mission = mission
+        self.params = params
+        self.frame_dt_s = 1.0 / mission.fsw.rate_hz
+        self.model = VehicleModel(mission)
+        self.ekf = Ekf(mission.sensors, self.model, self.frame_dt_s)
+        self.sequencer = Sequencer()
+        self.guidance = Guidance(self.model, params)
+        self.attitude = AttitudeController(self._gains())
+        self.qp = QpAllocator(params["ALLOC_W_EFFORT"], params["ALLOC_W_RATE"])
+        self.pinv = PinvAllocator()
+        init = mission.initial_state
+        roll, pitch, yaw = (math.radians(a) for a in init.euler_deg)
+        self._handover_q = quat_from_euler_rad(roll, pitch, yaw)  # the upper stage's attitude at handover
+        self.mass_kg = init.mass_kg  # the nominal handover mass; dispersions are the plant's secret
+        self.t_s = 0.0
+        self.u = np.zeros(N_U)
+        self.engines = 0
+        self.thrust_cmd_n = 0.0
+        self.separated = False  # separation commanded
+        self.released = False  # the command has gone out: the plant integrates from the next frame on
+        self.separation_t_s: float | None = None
+        self.plant_touchdown = False
+        self.out = CycleOutputs()
+        self._imu: ImuReading | None = None
+        self._gps: list[GpsReading] = []
+        self._alts: list[tuple[str, AltitudeReading]] = []
+        self._last_radar_t_s = -math.inf
+        self._nav: NavState | None = None
+        self._cycles = 0
+        self._engine_on_since_s: float | None = None
+        self.plane_heading_rad = 0.0
+        self._fins_commanded = False
+        self._legs_commanded = False
+        self.controls: list[float] = [0.0] * N_CHANNELS
+
+    def _gains(self) -> AttitudeGains:
+        p = self.params
+        return AttitudeGains(
+            kp_per_s=p["ATT_KP"],
+            rate_max_rad_s=math.radians(p["ATT_RATE_MAX"]),
+            kr_per_s=p["ATT_KR"],
+            ki_per_s2=p["ATT_KI"],
+            i_max_rad_s2=p["ATT_I_MAX"],
+            roll_kd_per_s=p["ATT_ROLL_KD"],
+        )
+
+    def params_changed(self) -> None:
+        self.attitude.gains = self._gains()
+        self.qp.w_effort = self.params["ALLOC_W_EFFORT"]
+        self.qp.w_rate = self.params["ALLOC_W_RATE"]
+
+    # --- inputs -------------------------------------------------------------------------------------------
+    def on_imu(self, imu: ImuReading, pressure_alt_m: float | None) -> None:
+        self._imu = imu
+        if pressure_alt_m is not None and math.isfinite(pressure_alt_m) and 0.0 < pressure_alt_m < BARO_MAX_ALT_M:
+            geometric = GEOPOTENTIAL_R_M * pressure_alt_m / (GEOPOTENTIAL_R_M - pressure_alt_m)
+            self._alts.append(("baro", AltitudeReading(imu.t_s, geometric, 5.0)))
+
+    def on_gps(self, gps: GpsReading) -> None:
+        self._gps.append(gps)
+
+    def on_radar(self, t_s: float, range_m: float, noise_m: float) -> None:
+        tilt = self._tilt_rad()
+        if tilt is not None and math.isfinite(range_m):
+            self._alts.append(("radar", AltitudeReading(t_s, range_m * math.cos(tilt), max(noise_m, 0.05))))
+            self._last_radar_t_s = t_s
+
+    def _tilt_rad(self) -> float | None:
+        if not self.ekf.initialised:
+            return None
+        bd = rotation_matrix(self.ekf.q)[2][0]
+        return math.acos(max(-1.0, min(1.0, -bd)))
+
+    @property
+    def nav_ready(self) -> bool:
+        return self.ekf.initialised
+
+    @property
+    def nav(self) -> NavState | None:
+        return self._nav
+
+    # --- commands -----------------------------------------------------------------------------------------
+    def arm(self, arm: bool, force: bool) -> Decision:
+        return self.sequencer.arm(arm, force, self.nav_ready)
+
+    def mission_start(self) -> Decision:
+        decision = self.sequencer.mission_start(self.t_s)
+        if decision.result == MAV_RESULT_ACCEPTED:
+            self.separated = True
+            self.separation_t_s = self.t_s
+        return decision
+
+    def request_mode(self, mode: FlightMode) -> Decision:
+        return self.sequencer.request_mode(mode, self.t_s)
+
+    def safe(self) -> Decision:
+        return self.sequencer.safe(self.t_s)
+
+    # --- tasks --------------------------------------------------------------------------------------------
+    def task_estimate(self) -> None:
+        imu = self._imu
+        gps, self._gps = self._gps, []
+        alts, self._alts = self._alts, []
+        if imu is None:
+            return
+        self.t_s = imu.t_s
+        if not self.released:
+            # Attached to the second stage: take the handover from each fresh GPS fix, nothing to propagate.
+            if gps:
+                fix = gps[-1]
+                self.ekf.initialise(
+                    imu.t_s,
+                    fix.pos_ned_m,
+                    fix.vel_ned_m_s,
+                    self._handover_q,
+                    (fix.sigma_h_m, fix.sigma_h_m, fix.sigma_v_m),
+                    fix.sigma_vel_m_s,
+                    math.radians(1.0),
+                )
+                vn, ve = fix.vel_ned_m_s[0], fix.vel_ned_m_s[1]
+                self.plane_heading_rad = math.atan2(ve, vn) if math.hypot(vn, ve) > 1.0 else 0.0
+        elif self.ekf.initialised:
+            self.ekf.propagate(imu, self.frame_dt_s)
+            for fix in gps:
+                self.ekf.update_gps(fix)
+            for kind, reading in alts:
+                if kind == "baro":
+                    self.ekf.update_baro(reading)
+                else:
+                    self.ekf.update_radar(reading)
+            if self._cycles % 10 == 0:
+                self.ekf.update_mag(imu.mag_b_gauss)
+        self._integrate_mass()
+        if self.ekf.initialised:
+            self._nav = NavState(
+                t_s=self.t_s,
+                pos_ned_m=self.ekf.p.copy(),
+                vel_ned_m_s=self.ekf.v.copy(),
+                q_wxyz=self.ekf.q,
+                omega_b_rad_s=self.ekf.omega_b.copy(),
+                mass_kg=self.mass_kg,
+                x_cm_m=self.model.x_cm_m(self.mass_kg),
+            )
+        self._cycles += 1
+
+    def _integrate_mass(self) -> None:
+        """Mass from the commanded thrust once the engines should be burning (ignition delay modelled)."""
+        if self.engines == 0:
+            self._engine_on_since_s = None
+            return
+        if self._engine_on_since_s is None:
+            self._engine_on_since_s = self.t_s
+        if self.t_s - self._engine_on_since_s >= self.model.ignition_delay_s:
+            self.mass_kg = max(
+                self.model.dry_mass_kg, self.mass_kg - self.thrust_cmd_n * self.model.mdot_per_n * self.frame_dt_s
+            )
+
+    def task_predict(self) -> None:
+        nav = self._nav
+        if nav is not None and self.sequencer.mode in (FlightMode.ENTRY_BURN, FlightMode.AERO_DESCENT):
+            self.guidance.update_impact(nav, fins_out=True)
+
+    def task_sequence(self) -> None:
+        nav, seq, p = self._nav, self.sequencer, self.params
+        if nav is None:
+            return
+        t = self.t_s
+        mode = seq.mode
+        if mode == FlightMode.COAST and separation_clear(seq.time_in_mode(t), p):
+            seq.enter(FlightMode.FLIP, t, "clear of the second stage")
+        elif mode == FlightMode.FLIP and aero_descent_direct(nav, self.out.pointing_error_rad, p):
+            seq.enter(FlightMode.AERO_DESCENT, t, f"no entry burn needed at {nav.speed_m_s:.0f} m/s")
+        elif mode == FlightMode.FLIP and entry_burn_due(nav, self.out.pointing_error_rad, p):
+            seq.enter(FlightMode.ENTRY_BURN, t, f"entry burn at {nav.alt_m / 1000:.1f} km")
+        elif mode == FlightMode.ENTRY_BURN and seq.time_in_mode(t) > self.model.ignition_delay_s + 1.0:
+            error = self.guidance.impact_error_m()
+            along = along_track(self.plane_heading_rad, error)
+            propellant = self.mass_kg - self.model.dry_mass_kg
+            if entry_burn_done(nav, along, propellant, LANDING_RESERVE_KG, p):
+                seq.enter(FlightMode.AERO_DESCENT, t, f"entry burn cut-off at {nav.speed_m_s:.0f} m/s")
+        elif mode == FlightMode.AERO_DESCENT and landing_burn_due(self.guidance.ignition_due(nav), nav):
+            seq.enter(FlightMode.LANDING_BURN, t, f"landing burn at {nav.feet_height_m():.0f} m")
+        elif mode == FlightMode.LANDING_BURN and touched_down(nav, p, self.plant_touchdown):
+            seq.enter(FlightMode.LANDED, t, "touchdown")
+        elif mode == FlightMode.LANDED and seq.time_in_mode(t) >= LANDED_TO_SAFED_S:
+            seq.armed = False
+            seq.enter(FlightMode.SAFED, t, "safed after touchdown")
+
+    def task_guide(self) -> None:
+        nav, mode = self._nav, self.sequencer.mode
+        if nav is None or mode == FlightMode.STANDBY:
+            self.out.guidance = None
+            return
+        g = self.guidance
+        if mode in (FlightMode.COAST, FlightMode.FLIP):
+            out = g.coast(nav)
+            if mode == FlightMode.COAST:
+                # No cold gas until clear of the second stage; fins already out may steer.
+                out = GuidanceOutput(out.x_des_ned, 0.0, 0, self._fins_out(), False, False)
+        elif mode == FlightMode.ENTRY_BURN:
+            out = g.entry_burn(nav)
+        elif mode == FlightMode.AERO_DESCENT:
+            out = g.aero_descent(nav)
+        elif mode == FlightMode.LANDING_BURN:
+            out = g.landing_burn(nav, legs=legs_due(nav, self.params))
+        else:
+            out = g.safe(nav)  # LANDED, SAFED, ABORT: engines cut, surfaces neutral
+        self.out.guidance = out
+
+    def _fins_out(self) -> bool:
+        return self._fins_commanded or self.mission.initial_state.fins_deployed
+
+    def _flight_condition(self, nav: NavState, out: GuidanceOutput) -> FlightCondition:
+        R = np.array(rotation_matrix(nav.q_wxyz))
+        u_body = float((R.T @ nav.vel_ned_m_s)[0])
+        rho = air_density_kg_m3(nav.alt_m)
+        speed = nav.speed_m_s
+        qbar = 0.5 * rho * speed * speed
+        self.out.dynamic_pressure_pa = qbar
+        self.out.mach = speed / speed_of_sound_m_s(nav.alt_m)
+        lit = self._engine_on_since_s is not None and self.t_s - self._engine_on_since_s >= self.model.ignition_delay_s
+        return FlightCondition(
+            thrust_n=self.thrust_cmd_n if lit else 0.0,
+            dynamic_pressure_pa=qbar,
+            mach=self.out.mach,
+            flow_sign=1.0 if u_body >= 0.0 else -1.0,
+            x_cm_m=nav.x_cm_m,
+            fins_deployed=self._fins_out(),
+            cold_gas=out.cold_gas,
+        )
+
+    def task_control_and_allocate(self) -> None:
+        nav, out = self._nav, self.out.guidance
+        if nav is None or out is None or self.sequencer.mode in (FlightMode.SAFED, FlightMode.STANDBY):
+            self.u = np.zeros(N_U)
+            return
+        fc = self._flight_condition(nav, out)
+        eff = effectiveness(self.model, fc)
+        inertia = self.model.inertia_kg_m2(nav.mass_kg)
+        reach = np.sum(np.abs(eff.B), axis=1)
+        authority = (float(reach[0]) / inertia[0], float(reach[1]) / inertia[1], float(reach[2]) / inertia[2])
+        att = self.attitude.update(nav.q_wxyz, nav.omega_b_rad_s, out.x_des_ned, inertia, authority, self.frame_dt_s)
+        if att.valid:
+            self.out.pointing_error_rad = att.pointing_error_rad
+        allocator = self.pinv if self.params["ALLOC_PINV"] >= 0.5 else self.qp
+        result = allocator.allocate(np.array(att.moment_b_n_m), eff, self.u, self.frame_dt_s)
+        self.u = result.u
+        self.out.moment_cmd_n_m = att.moment_b_n_m
+        self.out.unallocated_n_m = (
+            float(result.unallocated_n_m[0]),
+            float(result.unallocated_n_m[1]),
+            float(result.unallocated_n_m[2]),
+        )
+        self.out.alloc_solve_s = result.solve_time_s
+        self.out.alloc_ok = result.ok
+
+    def task_command(self) -> None:
+        out = self.out.guidance
+        controls = [0.0] * N_CHANNELS
+        controls[Channel.SEPARATION] = 1.0 if self.separated else 0.0
+        # This answer applies to the coming frame interval: the stage moves from now on, and so does the estimate.
+        self.released = self.separated
+        if out is None or self.sequencer.mode == FlightMode.SAFED:
+            self.engines, self.thrust_cmd_n = 0, 0.0
+            if out is not None:
+                controls[Channel.FINS_DEPLOY] = 1.0
+                controls[Channel.LEGS_DEPLOY] = 1.0 if out.legs_deploy else 0.0
+            self.controls = controls
+            return
+        self.engines = out.engines
+        full = out.engines * self.model.thrust_per_engine_n
+        throttle = min(1.0, max(0.0, out.thrust_n / full)) if full > 0.0 else 0.0
+        self.thrust_cmd_n = max(throttle, self.model.min_throttle) * full if full > 0.0 else 0.0
+        controls[Channel.THROTTLE] = throttle
+        controls[Channel.ENGINES] = float(out.engines)
+        controls[Channel.GIMBAL_PITCH] = float(self.u[GIMBAL][0])
+        controls[Channel.GIMBAL_YAW] = float(self.u[GIMBAL][1])
+        for channel, value in zip(
+            (Channel.FIN_1, Channel.FIN_2, Channel.FIN_3, Channel.FIN_4), self.u[FIN], strict=True
+        ):
+            controls[channel] = float(value)
+        for channel, value in zip(
+            (Channel.COLD_GAS_1_Z, Channel.COLD_GAS_1_Y, Channel.COLD_GAS_2_Z, Channel.COLD_GAS_2_Y),
+            self.u[GAS],
+            strict=True,
+        ):
+            controls[channel] = float(value)
+        self._fins_commanded = self._fins_commanded or out.fins_deploy
+        self._legs_commanded = self._legs_commanded or out.legs_deploy
+        controls[Channel.FINS_DEPLOY] = 1.0 if self._fins_out() else 0.0
+        controls[Channel.LEGS_DEPLOY] = 1.0 if self._legs_commanded else 0.0  # deployment latches
+        # Never send what the plant would refuse: the limits are the wire's (booster.protocol).
+        self.controls = [min(1.0, max(-1.0, c)) if i not in (Channel.ENGINES,) else c for i, c in enumerate(controls)]
+        self.controls[Channel.THROTTLE] = min(1.0, max(0.0, self.controls[Channel.THROTTLE]))
+
+    # --- derived ------------------------------------------------------------------------------------------
+    def pitch_deg(self) -> float:
+        return math.degrees(thesis_pitch_rad(self.ekf.q, self.plane_heading_rad)) if self.ekf.initialised else 0.0
+
+    def pitch_setpoint_deg(self) -> float:
+        out = self.out.guidance
+        if out is None:
+            return self.pitch_deg()
+        x = out.x_des_ned
+        along = x[0] * math.cos(self.plane_heading_rad) + x[1] * math.sin(self.plane_heading_rad)
+        return math.degrees(math.atan2(-x[2], along))

@@ -1,0 +1,96 @@
+"""Every FSW gain, limit and threshold, declared once with its range, unit and meaning.
+
+Names are MAVLink param_ids (at most 16 characters). The mission file's `fsw.parameters` and PARAM_SET
+both go through `ParamStore.set`, which refuses unknown names, non-finite values and values out of range.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Final
+
+
+@dataclass(frozen=True, slots=True)
+class ParamDef:
+    name: str
+    default: float
+    low: float
+    high: float
+    unit: str
+    doc: str
+
+
+_DEFS: Final = (
+    # --- sequencer ------------------------------------------------------------------------------------
+    ParamDef("SEQ_COAST_S", 3.0, 0.0, 60.0, "s", "coast after separation before the flip starts"),
+    ParamDef("SEQ_FLIP_TOL_DEG", 15.0, 1.0, 60.0, "deg", "pointing error below which the flip is done"),
+    ParamDef("SEQ_ENTRY_ALT_M", 62_000.0, 20_000.0, 120_000.0, "m", "entry burn starts below this, descending"),
+    ParamDef("SEQ_ENTRY_VMIN", 800.0, 200.0, 2500.0, "m/s", "entry burn ends at this speed at the latest"),
+    ParamDef("SEQ_LEGS_ALT_M", 700.0, 50.0, 5000.0, "m", "legs deploy below this height of the feet"),
+    ParamDef("SEQ_TD_ALT_M", 0.6, 0.0, 5.0, "m", "feet height counted as on the deck"),
+    ParamDef("SEQ_TD_VZ", 3.0, 0.1, 10.0, "m/s", "descent speed below which a deck contact is a landing"),
+    ParamDef("SEQ_ABORT_TILT", 60.0, 10.0, 180.0, "deg", "tilt in the landing burn that aborts"),
+    # --- guidance ---------------------------------------------------------------------------------------
+    ParamDef("GDN_ENTRY_ENG", 3.0, 1.0, 3.0, "", "engines lit in the entry burn (1 or 3)"),
+    ParamDef("GDN_ENTRY_AIM_M", 0.0, -50_000.0, 50_000.0, "m", "entry burn aims this far past the target"),
+    ParamDef("GDN_AERO_K", 0.5, 0.0, 10.0, "deg/km", "aero steering: angle of attack per km of miss"),
+    ParamDef("GDN_AERO_MAXAOA", 6.0, 0.0, 20.0, "deg", "largest angle of attack the aero steering asks"),
+    # Above what the throttle floor gives a near-empty stage at terminal speed (drag ~ weight there): the
+    # profile stays reachable from below, so a stage that cannot hover never stops short of the deck.
+    ParamDef("GDN_LAND_ACC", 15.0, 1.0, 30.0, "m/s2", "reference deceleration (thrust and drag) of the landing burn"),
+    ParamDef("GDN_TD_VEL", 1.0, 0.2, 2.0, "m/s", "descent speed aimed for at touchdown"),
+    ParamDef("GDN_VZ_KP", 1.2, 0.0, 10.0, "1/s", "landing burn: vertical speed error to acceleration"),
+    ParamDef("GDN_POS_KP", 0.08, 0.0, 2.0, "1/s2", "landing burn: horizontal position error to acceleration"),
+    ParamDef("GDN_VEL_KP", 0.6, 0.0, 5.0, "1/s", "landing burn: horizontal velocity error to acceleration"),
+    ParamDef("GDN_MAX_TILT", 12.0, 0.0, 30.0, "deg", "largest tilt the landing burn asks for"),
+    ParamDef("GDN_FINAL_TILT", 2.0, 0.0, 10.0, "deg", "tilt limit over the last GDN_FINAL_H_M"),
+    ParamDef("GDN_FINAL_H_M", 60.0, 0.0, 500.0, "m", "height below which the final tilt limit applies"),
+    # --- attitude control (PID) ----------------------------------------------------------------------
+    ParamDef("ATT_KP", 1.2, 0.0, 20.0, "1/s", "pointing error to body-rate command"),
+    ParamDef("ATT_RATE_MAX", 8.0, 0.1, 60.0, "deg/s", "largest body-rate command"),
+    ParamDef("ATT_KR", 3.0, 0.0, 50.0, "1/s", "rate error to angular acceleration"),
+    ParamDef("ATT_KI", 0.3, 0.0, 10.0, "1/s2", "integral of the rate error"),
+    ParamDef("ATT_I_MAX", 0.05, 0.0, 2.0, "rad/s2", "anti-windup bound of the integral term"),
+    ParamDef("ATT_ROLL_KD", 1.0, 0.0, 20.0, "1/s", "roll-rate damping"),
+    # --- allocation --------------------------------------------------------------------------------------
+    ParamDef("ALLOC_PINV", 0.0, 0.0, 1.0, "", "1: pseudo-inverse baseline instead of the QP"),
+    ParamDef("ALLOC_W_RATE", 1e-3, 0.0, 10.0, "", "QP weight on the change from the last command"),
+    ParamDef("ALLOC_W_EFFORT", 1e-4, 0.0, 10.0, "", "QP weight on actuator effort"),
+)
+
+PARAMS: Final[Mapping[str, ParamDef]] = {d.name: d for d in _DEFS}
+assert all(len(name) <= 16 for name in PARAMS), "MAVLink param_id holds 16 characters"
+
+
+class ParamError(ValueError):
+    pass
+
+
+class ParamStore:
+    def __init__(self, overrides: Mapping[str, float] | None = None) -> None:
+        self._values = {name: d.default for name, d in PARAMS.items()}
+        for name, value in (overrides or {}).items():
+            self.set(name, value)
+
+    def names(self) -> list[str]:
+        return list(PARAMS)
+
+    def __getitem__(self, name: str) -> float:
+        return self._values[name]
+
+    def set(self, name: str, value: float) -> float:
+        """Set and return the new value; raise `ParamError` naming the parameter and the allowed range."""
+        definition = PARAMS.get(name)
+        if definition is None:
+            raise ParamError(f"unknown parameter {name!r}")
+        if not math.isfinite(value):
+            raise ParamError(f"{name} = {value} is not finite")
+        if not definition.low <= value <= definition.high:
+            raise ParamError(f"{name} = {value} outside [{definition.low}, {definition.high}] {definition.unit}")
+        self._values[name] = float(value)
+        return self._values[name]
+
+    def index(self, name: str) -> int:
+        return list(PARAMS).index(name)

@@ -1,0 +1,113 @@
+"""The flight software's own model of the stage and its environment.
+
+Deliberately not the plant's: a simpler atmosphere (the thesis's exponential density, eq. 22, with a tabulated
+speed of sound), small-angle actuator effectiveness, and mass from integrating the commanded thrust. Model
+error between this and the plant is part of what the controllers must tolerate.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from dataclasses import dataclass
+
+from booster.mission import Mission
+
+G0_M_S2 = 9.80665
+RHO0_KG_M3 = 1.225426  # eq. 22
+SCALE_HEIGHT_M = 7254.24  # eq. 22
+# Speed of sound against altitude (m, m/s): the standard atmosphere's shape, coarsely.
+_SOUND_ALT_M = (0.0, 11_000.0, 20_000.0, 32_000.0, 47_000.0, 51_000.0, 71_000.0, 86_000.0)
+_SOUND_M_S = (340.3, 295.1, 295.1, 301.7, 329.8, 329.8, 293.4, 274.1)
+
+
+def air_density_kg_m3(alt_m: float) -> float:
+    return RHO0_KG_M3 * math.exp(-max(alt_m, -500.0) / SCALE_HEIGHT_M)
+
+
+def speed_of_sound_m_s(alt_m: float) -> float:
+    if alt_m <= 0.0:
+        return _SOUND_M_S[0]
+    if alt_m >= _SOUND_ALT_M[-1]:
+        return _SOUND_M_S[-1]
+    i = bisect.bisect_right(_SOUND_ALT_M, alt_m) - 1
+    x0, x1 = _SOUND_ALT_M[i], _SOUND_ALT_M[i + 1]
+    y0, y1 = _SOUND_M_S[i], _SOUND_M_S[i + 1]
+    return y0 + (y1 - y0) * (alt_m - x0) / (x1 - x0)
+
+
+@dataclass(frozen=True, slots=True)
+class FinGeometry:
+    """Per fin: unit tangent (normal-force direction) in body y-z, and radial position."""
+
+    e_n: tuple[float, float]
+    e_r: tuple[float, float]
+
+
+FIN_AZIMUTHS_RAD = tuple(math.radians(45.0 + 90.0 * i) for i in range(4))
+FINS = tuple(FinGeometry(e_n=(-math.sin(a), math.cos(a)), e_r=(math.cos(a), math.sin(a))) for a in FIN_AZIMUTHS_RAD)
+
+
+class VehicleModel:
+    def __init__(self, mission: Mission) -> None:
+        v, env = mission.vehicle, mission.environment
+        self.dry_mass_kg = v.dry_mass_kg
+        self.length_m = v.length_m
+        self.radius_m = v.radius_m
+        self._x_cm_empty = v.x_cm_empty_m
+        self._x_cm_slope = (v.x_cm_full_m - v.x_cm_empty_m) / (v.mass_full_kg - v.dry_mass_kg)
+        self.g_surface = env.gravity_surface_m_s2
+        self.earth_radius_m = env.earth_radius_m
+        eng = v.engines
+        self.thrust_per_engine_n = eng.thrust_per_engine_n
+        self.min_throttle = eng.min_throttle
+        self.mdot_per_n = 1.0 / (G0_M_S2 * eng.isp_s)
+        self.gimbal_max_rad = eng.gimbal_max_rad
+        self.gimbal_rate_rad_s = eng.gimbal_rate_rad_s
+        self.ignition_delay_s = eng.ignition_delay_s
+        self.x_engine_m = eng.x_m
+        fins = v.grid_fins
+        self.fin_x_m = fins.x_m
+        self.fin_r_m = fins.radial_arm_m
+        self.fin_area_m2 = fins.reference_area_m2
+        self.fin_max_rad = fins.delta_max_rad
+        self.fin_rate_rad_s = fins.rate_rad_s
+        # Small-angle slopes (per radian): supersonic eq. 25 at zero angles, subsonic eq. 26.
+        self._fin_slope_super = (fins.cn_delta_per_deg + fins.cn_alpha_per_deg) * 180.0 / math.pi
+        self._fin_slope_sub = fins.cn_alpha_per_deg * 180.0 / math.pi
+        self._fin_floor = fins.transonic_effectiveness
+        gas = v.cold_gas
+        self.gas_thrust_n = gas.thrust_max_n
+        self.gas_x_m = gas.x_m
+        self.gas_r_m = gas.radius_m
+        self.axial_drag_area_m2 = v.aero.cd0 * v.aero.reference_area_m2
+        self.legs_footprint_m = v.legs.footprint_radius_m
+
+    # --- environment ---------------------------------------------------------------------------------
+    def gravity_m_s2(self, alt_m: float) -> float:
+        """Eq. 16-18, as the plant: this is physics the FSW is entitled to know exactly."""
+        r = self.earth_radius_m
+        h = r * alt_m / (r + alt_m)
+        return self.g_surface * (r / (r + h)) ** 2
+
+    # --- mass -------------------------------------------------------------------------------------------
+    def x_cm_m(self, mass_kg: float) -> float:
+        return self._x_cm_empty + self._x_cm_slope * (mass_kg - self.dry_mass_kg)
+
+    def inertia_kg_m2(self, mass_kg: float) -> tuple[float, float, float]:
+        """Eq. 38-39 (errata): (Ixx, Iyy, Izz)."""
+        x_cm = self.x_cm_m(mass_kg)
+        iyy = mass_kg * ((3.0 * self.radius_m**2 + self.length_m**2) / 12.0 - (0.5 * self.length_m - x_cm) ** 2)
+        return 0.5 * mass_kg * self.radius_m**2, iyy, iyy
+
+    # --- effectiveness --------------------------------------------------------------------------------
+    def fin_slope_per_rad(self, mach: float) -> float:
+        """dC_N/d(delta) near zero angles, with the plant's transonic dip modelled the same way."""
+        if mach <= 0.8:
+            return self._fin_slope_sub * (1.0 - mach * mach) ** (1.0 / 6.0)
+        if mach >= 1.4:
+            return self._fin_slope_super
+        x = (mach - 0.8) / 0.6
+        dip = 1.0 - (1.0 - self._fin_floor) * math.sin(math.pi * x) ** 2
+        sub = self._fin_slope_sub * 0.36 ** (1.0 / 6.0)
+        return dip * ((1.0 - x) * sub + x * self._fin_slope_super)

@@ -1,0 +1,77 @@
+"""Plant and FSW in one process, one thread, over the in-memory transport: the same MAVLink bytes as UDP,
+stepped in lockstep. For fast end-to-end tests and tuning; the UDP runs must give the same trajectory."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from booster import protocol as p
+from booster.link import MavEndpoint, MemoryTransport
+from booster.mission import Mission
+from fsw.executive import Executive
+from fsw.flight_software import FlightSoftware
+from fsw.params import ParamStore
+from plant.actuators import ActuatorCommand
+from plant.hil_codec import HilEncoder
+from plant.simulation import Plant
+from plant.touchdown import Touchdown
+from plant.truth_log import TruthLog
+
+
+@dataclass
+class InProcessRun:
+    plant: Plant
+    executive: Executive
+    truth: TruthLog
+    touchdown: Touchdown | None
+    frames: int
+
+
+def fly_inprocess(
+    mission: Mission, seed: int, out_dir: Path | None = None, max_frames: int | None = None
+) -> InProcessRun:
+    plant = Plant(mission, seed)
+    encoder = HilEncoder(mission.sensors.reference, mission.environment.earth_radius_m)
+    plant_side, fsw_side = MemoryTransport.pair()
+    _, fsw_gcs = MemoryTransport.pair()
+    params = ParamStore(mission.fsw.parameters)
+    fsw = FlightSoftware(mission, params)
+    executive = Executive(
+        fsw,
+        MavEndpoint(fsw_side, p.SYSID_VEHICLE, p.COMPID_AUTOPILOT),
+        MavEndpoint(fsw_gcs, p.SYSID_VEHICLE, p.COMPID_AUTOPILOT),
+        pace_standby=False,
+    )
+    plant_ep = MavEndpoint(plant_side, p.SYSID_PLANT, p.COMPID_PLANT)
+    truth = TruthLog()
+    out = plant.observe()
+    command: ActuatorCommand | None = None
+    frames = 0
+    while True:
+        truth.append(out.truth)
+        for message in encoder.frame_messages(out):
+            plant_ep.send(message)
+        while True:
+            messages = executive.plant.recv(0.0)
+            if not messages:
+                break
+            for message in messages:
+                if executive._route(message):
+                    executive._finish_frame(lockstep=True)
+        if not fsw.separated and fsw.nav_ready:
+            executive.commands.arm(True, False)
+            executive.commands.mission_start()
+        for message in plant_ep.recv(0.0):
+            if message.get_type() == "HIL_ACTUATOR_CONTROLS" and message.time_usec == out.truth.time_usec:
+                controls = p.validate_controls(list(message.controls), ideal_wrench=plant.ideal_wrench)
+                command = ActuatorCommand.from_controls(controls, plant.scaling, plant.ideal_wrench)
+        frames += 1
+        if out.touchdown is not None or out.timed_out or (max_frames is not None and frames >= max_frames):
+            break
+        plant.advance(command)
+        out = plant.observe()
+    if out_dir is not None:
+        truth.write(out_dir / "truth.csv")
+        executive.write_outputs(out_dir, "in-process")
+    return InProcessRun(plant, executive, truth, out.touchdown, frames)
