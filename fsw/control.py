@@ -71,6 +71,41 @@ class AttitudeOutput:
     valid: bool
 
 
+class DisturbanceObserver:
+    """The moment the vehicle felt beyond the one allocated: I omega_dot + omega x I omega - M_applied, through a
+    first-order filter. Aerodynamic stiffness, wind and effectiveness errors all land here."""
+
+    def __init__(self, tau_s: float) -> None:
+        self.tau_s = tau_s
+        self.estimate = np.zeros(3)
+        self._last_omega: np.ndarray | None = None
+        self._last_applied = np.zeros(3)
+        self.rejected = 0
+
+    def reset(self) -> None:
+        self.estimate = np.zeros(3)
+        self._last_omega = None
+        self._last_applied = np.zeros(3)
+
+    def update(self, omega_b_rad_s: np.ndarray, inertia_kg_m2: tuple[float, float, float], dt: float) -> np.ndarray:
+        omega = np.asarray(omega_b_rad_s, dtype=float)
+        if not _finite(omega) or dt <= 0.0:
+            self.rejected += 1
+            return self.estimate
+        if self._last_omega is not None:
+            inertia = np.array(inertia_kg_m2)
+            felt = inertia * (omega - self._last_omega) / dt + np.cross(omega, inertia * omega)
+            alpha = dt / (self.tau_s + dt)
+            self.estimate = self.estimate + alpha * (felt - self._last_applied - self.estimate)
+        self._last_omega = omega.copy()
+        return self.estimate
+
+    def applied(self, moment_n_m: np.ndarray) -> None:
+        """The moment the allocator says it produced this cycle (acts over the coming frame)."""
+        if _finite(moment_n_m):
+            self._last_applied = np.asarray(moment_n_m, dtype=float).copy()
+
+
 def pointing_error_b(q: Quat, x_des_ned: Vec3) -> tuple[np.ndarray, float]:
     """Rotation (body axes, rad) that takes the stage axis onto x_des, and its angle."""
     R = np.array(rotation_matrix(q))

@@ -14,7 +14,7 @@ from booster.frames import quat_from_euler_rad, rotation_matrix, thesis_pitch_ra
 from booster.mission import Mission
 from booster.protocol import N_CHANNELS, Channel, FlightMode
 from fsw.allocation import FIN, GAS, GIMBAL, N_U, FlightCondition, PinvAllocator, QpAllocator, effectiveness
-from fsw.control import AttitudeController, AttitudeGains
+from fsw.control import AttitudeController, AttitudeGains, DisturbanceObserver
 from fsw.estimator import AltitudeReading, Ekf, GpsReading, ImuReading
 from fsw.guidance import Guidance, GuidanceOutput, NavState, along_track
 from fsw.params import ParamStore
@@ -67,6 +67,7 @@ class FlightSoftware:
         self.sequencer = Sequencer()
         self.guidance = Guidance(self.model, params)
         self.attitude = AttitudeController(self._gains())
+        self.observer = DisturbanceObserver(params["ATT_DOB_TAU_S"])
         self.qp = QpAllocator(params["ALLOC_W_EFFORT"], params["ALLOC_W_RATE"])
         self.pinv = PinvAllocator()
         init = mission.initial_state
@@ -107,6 +108,7 @@ class FlightSoftware:
 
     def params_changed(self) -> None:
         self.attitude.gains = self._gains()
+        self.observer.tau_s = self.params["ATT_DOB_TAU_S"]
         self.qp.w_effort = self.params["ALLOC_W_EFFORT"]
         self.qp.w_rate = self.params["ALLOC_W_RATE"]
 
@@ -201,6 +203,7 @@ class FlightSoftware:
                 omega_b_rad_s=self.ekf.omega_b.copy(),
                 mass_kg=self.mass_kg,
                 x_cm_m=self.model.x_cm_m(self.mass_kg),
+                specific_force_ned_m_s2=np.array(rotation_matrix(self.ekf.q)) @ self.ekf.specific_force_b,
             )
         self._cycles += 1
 
@@ -231,6 +234,7 @@ class FlightSoftware:
             seq.enter(FlightMode.FLIP, t, "clear of the second stage")
         elif mode == FlightMode.FLIP and aero_descent_direct(nav, self.out.pointing_error_rad, p):
             seq.enter(FlightMode.AERO_DESCENT, t, f"no entry burn needed at {nav.speed_m_s:.0f} m/s")
+            self.guidance.reset_steering()
         elif mode == FlightMode.FLIP and entry_burn_due(nav, self.out.pointing_error_rad, p):
             seq.enter(FlightMode.ENTRY_BURN, t, f"entry burn at {nav.alt_m / 1000:.1f} km")
         elif mode == FlightMode.ENTRY_BURN and seq.time_in_mode(t) > self.model.ignition_delay_s + 1.0:
@@ -239,6 +243,7 @@ class FlightSoftware:
             propellant = self.mass_kg - self.model.dry_mass_kg
             if entry_burn_done(nav, along, propellant, LANDING_RESERVE_KG, p):
                 seq.enter(FlightMode.AERO_DESCENT, t, f"entry burn cut-off at {nav.speed_m_s:.0f} m/s")
+                self.guidance.reset_steering()
         elif mode == FlightMode.AERO_DESCENT and landing_burn_due(self.guidance.ignition_due(nav), nav):
             seq.enter(FlightMode.LANDING_BURN, t, f"landing burn at {nav.feet_height_m():.0f} m")
         elif mode == FlightMode.LANDING_BURN and touched_down(nav, p, self.plant_touchdown):
@@ -261,7 +266,7 @@ class FlightSoftware:
         elif mode == FlightMode.ENTRY_BURN:
             out = g.entry_burn(nav)
         elif mode == FlightMode.AERO_DESCENT:
-            out = g.aero_descent(nav)
+            out = g.aero_descent(nav, self.frame_dt_s)
         elif mode == FlightMode.LANDING_BURN:
             out = g.landing_burn(nav, legs=legs_due(nav, self.params))
         else:
@@ -303,8 +308,13 @@ class FlightSoftware:
         att = self.attitude.update(nav.q_wxyz, nav.omega_b_rad_s, out.x_des_ned, inertia, authority, self.frame_dt_s)
         if att.valid:
             self.out.pointing_error_rad = att.pointing_error_rad
+        # The airflow's own moment (weathervane stiffness, wind, model error) as the disturbance observer sees
+        # it, cancelled; the FSW cannot model the air it does not measure.
+        disturbance = self.observer.update(nav.omega_b_rad_s, inertia, self.frame_dt_s)
+        wanted = np.array(att.moment_b_n_m) - disturbance
         allocator = self.pinv if self.params["ALLOC_PINV"] >= 0.5 else self.qp
-        result = allocator.allocate(np.array(att.moment_b_n_m), eff, self.u, self.frame_dt_s)
+        result = allocator.allocate(wanted, eff, self.u, self.frame_dt_s)
+        self.observer.applied(result.achieved_n_m)
         self.u = result.u
         self.out.moment_cmd_n_m = att.moment_b_n_m
         self.out.unallocated_n_m = (

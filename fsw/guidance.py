@@ -21,6 +21,8 @@ from booster.frames import Vec3
 from fsw.params import ParamStore
 from fsw.vehicle_model import VehicleModel, air_density_kg_m3
 
+LIFT_JOIN_DEG = 15.0  # the vehicle's lift ramp below eq. 20's range (the plant reads the file the same way)
+LATERAL_GAIN_SOFT = 8.0  # m/s^2 per rad: below this net lateral gain the landing burn hardly leans
 FIN_AXIAL_COEFFICIENT = 0.2  # eq. 28: pressure + interference drag of one fin, the skin friction aside
 
 
@@ -35,6 +37,7 @@ class NavState:
     omega_b_rad_s: np.ndarray
     mass_kg: float
     x_cm_m: float
+    specific_force_ned_m_s2: np.ndarray  # what the accelerometers feel, in NED (no gravity in it)
 
     @property
     def alt_m(self) -> float:
@@ -76,9 +79,16 @@ def retrograde(nav: NavState) -> np.ndarray:
 
 
 # --- impact prediction ---------------------------------------------------------------------------------
-def predict_impact(model: VehicleModel, nav: NavState, fins_out: bool, dt_s: float = 0.5) -> np.ndarray:
-    """Where a coasting stage meets the deck: point mass, gravity and the axial drag of an engines-first stage
-    in the FSW's exponential atmosphere. Heun's method; a few hundred steps."""
+@dataclass(frozen=True, slots=True)
+class Impact:
+    pos_ned_m: np.ndarray
+    vel_ned_m_s: np.ndarray
+    time_to_go_s: float
+
+
+def predict_impact(model: VehicleModel, nav: NavState, fins_out: bool, dt_s: float = 0.5) -> Impact:
+    """Where, how fast and in how long a coasting stage meets the deck: point mass, gravity and the axial drag
+    of an engines-first stage in the FSW's exponential atmosphere. Heun's method; a few hundred steps."""
     cd_area = model.axial_drag_area_m2 + (4.0 * FIN_AXIAL_COEFFICIENT * model.fin_area_m2 if fins_out else 0.0)
     k = 0.5 * cd_area / nav.mass_kg
     p = nav.pos_ned_m.astype(float).copy()
@@ -89,7 +99,7 @@ def predict_impact(model: VehicleModel, nav: NavState, fins_out: bool, dt_s: flo
         drag = -k * air_density_kg_m3(alt) * float(np.linalg.norm(v_)) * v_
         return drag + np.array([0.0, 0.0, model.gravity_m_s2(alt)])
 
-    for _ in range(4000):
+    for step in range(4000):
         a0 = accel(p, v)
         p1, v1 = p + v * dt_s, v + a0 * dt_s
         a1 = accel(p1, v1)
@@ -97,9 +107,9 @@ def predict_impact(model: VehicleModel, nav: NavState, fins_out: bool, dt_s: flo
         v_next = v + 0.5 * (a0 + a1) * dt_s
         if p_next[2] >= 0.0:
             fraction = -p[2] / (p_next[2] - p[2]) if p_next[2] != p[2] else 1.0
-            return p + (p_next - p) * fraction
+            return Impact(p + (p_next - p) * fraction, v + (v_next - v) * fraction, (step + fraction) * dt_s)
         p, v = p_next, v_next
-    return p
+    return Impact(p, v, 4000 * dt_s)
 
 
 def along_track(heading_rad: float, horizontal: np.ndarray) -> float:
@@ -113,9 +123,21 @@ class Guidance:
         self.params = params
         self.target_ned_m = np.zeros(3)
         self.impact_ned_m: np.ndarray | None = None  # last prediction (updated at the predictor's rate)
+        self.time_to_go_s = math.inf
+        self.impact_vel_ned_m_s = np.zeros(3)
+        self._predicted_at_s = 0.0
+        self._tilt = np.zeros(2)  # aero steering: nose offset from retrograde, horizontal NED (tan of angle)
+        # Body normal force per radian of angle of attack near axial flow (per unit dynamic pressure): the
+        # lift ramp's slope below eq. 20's range plus CD0 (the vehicle file's coefficients).
+        aero = model.body_aero
+        join = math.radians(LIFT_JOIN_DEG)
+        self._normal_area_per_rad_m2 = ((aero.cl0 + aero.cl_alpha_per_rad * join) / join + aero.cd0) * aero.reference_area_m2
 
     def update_impact(self, nav: NavState, fins_out: bool) -> np.ndarray:
-        self.impact_ned_m = predict_impact(self.model, nav, fins_out)
+        impact = predict_impact(self.model, nav, fins_out)
+        self.impact_ned_m, self.time_to_go_s = impact.pos_ned_m, impact.time_to_go_s
+        self.impact_vel_ned_m_s = impact.vel_ned_m_s
+        self._predicted_at_s = nav.t_s
         return self.impact_ned_m
 
     def impact_error_m(self) -> np.ndarray:
@@ -133,28 +155,67 @@ class Guidance:
         thrust = engines * self.model.thrust_per_engine_n
         return GuidanceOutput(_vec3(retrograde(nav)), thrust, engines, True, False, True)
 
-    def aero_descent(self, nav: NavState) -> GuidanceOutput:
+    def aero_descent(self, nav: NavState, dt_s: float) -> GuidanceOutput:
+        """Steer the predicted impact onto the target, arriving with no sideways speed: the zero-effort-miss and
+        zero-effort-velocity law a = 6 ZEM / t^2 - 2 ZEV / t (times GDN_AERO_K), over the time to go to the
+        ignition, from the drag-aware prediction. It is compared with the acceleration the accelerometers feel, and the
+        nose's tilt from retrograde is integrated on the difference: the loop finds the angle of attack the
+        air really needs, wind included, without a model of either. Tilting the nose towards -e pushes
+        the stage towards e (the normal force opposes the crossflow)."""
+        p = self.params
         axis = retrograde(nav)
         error = self.impact_error_m()
-        miss_km = float(np.linalg.norm(error)) / 1000.0
-        aoa = math.radians(min(self.params["GDN_AERO_K"] * miss_km, self.params["GDN_AERO_MAXAOA"]))
-        if aoa > 0.0 and miss_km > 0.0:
-            e = np.array([error[0], error[1], 0.0]) / (miss_km * 1000.0)
-            e_perp = e - float(e @ axis) * axis  # the part of the wanted push across the flow
-            if float(np.linalg.norm(e_perp)) > 1e-6:
-                axis = _unit(axis - math.tan(aoa) * _unit(e_perp))
+        miss_m = float(np.linalg.norm(error))
+        t_go = max(self.time_to_go_s - (nav.t_s - self._predicted_at_s), 5.0)
+        zev = -self.impact_vel_ned_m_s[:2]
+        wanted = p["GDN_AERO_K"] * (6.0 * error / (t_go * t_go) + 2.0 * zev / t_go)
+        size = float(np.linalg.norm(wanted))
+        if size > p["GDN_AERO_MAXACC"]:
+            wanted *= p["GDN_AERO_MAXACC"] / size
+        felt = nav.specific_force_ned_m_s2[:2]
+        if miss_m > 0.0 and self.impact_ned_m is not None:
+            self._tilt = self._tilt - p["GDN_AERO_KI"] * (wanted - felt) * dt_s
+        limit = math.tan(math.radians(p["GDN_AERO_MAXAOA"]))
+        norm = float(np.linalg.norm(self._tilt))
+        if norm > limit:
+            self._tilt *= limit / norm
+        axis = _unit(axis + np.array([self._tilt[0], self._tilt[1], 0.0]))
         return GuidanceOutput(_vec3(axis), 0.0, 0, True, False, True)
 
-    def speed_profile_m_s(self, height_m: float) -> float:
-        """Descent speed the landing burn tracks: v^2 = v_td^2 + 2 a h."""
+    def reset_steering(self) -> None:
+        self._tilt = np.zeros(2)
+
+    def final_deceleration_m_s2(self, mass_kg: float) -> float:
+        """The gentle last part of the profile: never below what the throttle floor gives (with margin), or
+        a stage that cannot hover would stop above the deck."""
+        floor = self.model.min_throttle * self.model.thrust_per_engine_n / mass_kg - self.model.gravity_m_s2(0.0)
+        return max(self.params["GDN_FINAL_ACC"], 1.2 * floor)
+
+    def profile_deceleration_m_s2(self, height_m: float, mass_kg: float) -> float:
+        """Deceleration along the profile: the reference one high up, easing linearly to the final one at the
+        deck over GDN_BLEND_H_M, slowly enough for the throttle's rate limit."""
         p = self.params
-        return math.sqrt(p["GDN_TD_VEL"] ** 2 + 2.0 * p["GDN_LAND_ACC"] * max(height_m, 0.0))
+        a_final = self.final_deceleration_m_s2(mass_kg)
+        share = min(1.0, max(height_m, 0.0) / p["GDN_BLEND_H_M"])
+        return a_final + (p["GDN_LAND_ACC"] - a_final) * share
+
+    def speed_profile_m_s(self, height_m: float, mass_kg: float) -> float:
+        """Descent speed the landing burn tracks against the height of the feet: v^2 = v_td^2 + 2 int a dh."""
+        p = self.params
+        h = max(height_m, 0.0)
+        blend = p["GDN_BLEND_H_M"]
+        a_final = self.final_deceleration_m_s2(mass_kg)
+        a_ref = max(p["GDN_LAND_ACC"], a_final)
+        low = min(h, blend)
+        v_sq = p["GDN_TD_VEL"] ** 2 + 2.0 * a_final * low + (a_ref - a_final) * low * low / blend
+        v_sq += 2.0 * a_ref * max(h - blend, 0.0)
+        return math.sqrt(v_sq)
 
     def ignition_due(self, nav: NavState) -> bool:
         """The fall reaches the speed profile at the height it will be at once the engine has lit."""
         v_down = max(float(nav.vel_ned_m_s[2]), 0.0)
         height_at_light = nav.feet_height_m() - v_down * self.model.ignition_delay_s
-        return v_down >= self.speed_profile_m_s(height_at_light)
+        return v_down >= self.speed_profile_m_s(height_at_light, nav.mass_kg)
 
     def drag_n(self, nav: NavState) -> float:
         """Axial drag of the engines-first stage with its fins out, from the FSW's model."""
@@ -162,25 +223,36 @@ class Guidance:
         return 0.5 * air_density_kg_m3(nav.alt_m) * nav.speed_m_s**2 * cd_area
 
     def landing_burn(self, nav: NavState, legs: bool) -> GuidanceOutput:
+        """Vertical: track the speed profile. Horizontal: position and velocity feedback, turned into a tilt of
+        the stage through the net lateral force per radian of tilt, thrust's share minus the body's normal
+        force. Early in the burn the air wins (the stage is pushed away from where its engine points), near
+        the deck the engine does; the sign of the gain says which way to lean."""
         p = self.params
         h = max(nav.feet_height_m(), 0.0)
-        v_ref = self.speed_profile_m_s(h)
+        v_ref = self.speed_profile_m_s(h, nav.mass_kg)
         v_down = float(nav.vel_ned_m_s[2])
-        a_up = p["GDN_LAND_ACC"] + p["GDN_VZ_KP"] * (v_down - v_ref)
+        a_up = self.profile_deceleration_m_s2(h, nav.mass_kg) + p["GDN_VZ_KP"] * (v_down - v_ref)
         g = self.model.gravity_m_s2(nav.alt_m)
         # Thrust supplies what drag does not: the vertical specific force wanted, less the drag's share.
         vertical = max(g + a_up - self.drag_n(nav) / nav.mass_kg, 0.2 * g)
-        horizontal = (
-            p["GDN_POS_KP"] * (self.target_ned_m[:2] - nav.pos_ned_m[:2]) - p["GDN_VEL_KP"] * nav.vel_ned_m_s[:2]
-        )
-        tilt_max = math.radians(p["GDN_FINAL_TILT"] if h < p["GDN_FINAL_H_M"] else p["GDN_MAX_TILT"])
-        limit = vertical * math.tan(tilt_max)
-        size = float(np.linalg.norm(horizontal))
-        if size > limit:
-            horizontal = horizontal * (limit / size)
-        accel = np.array([horizontal[0], horizontal[1], -vertical])
-        thrust = nav.mass_kg * float(np.linalg.norm(accel))
-        return GuidanceOutput(_vec3(_unit(accel)), thrust, 1, True, legs, True)
+        final = h < p["GDN_FINAL_H_M"]
+        # Over the last metres only the horizontal speed matters: the position is what it is.
+        position_gain = 0.0 if final else p["GDN_POS_KP"]
+        wanted = position_gain * (self.target_ned_m[:2] - nav.pos_ned_m[:2]) - p["GDN_VEL_KP"] * nav.vel_ned_m_s[:2]
+        qbar = 0.5 * air_density_kg_m3(nav.alt_m) * nav.speed_m_s**2
+        per_rad = vertical - qbar * self._normal_area_per_rad_m2 / nav.mass_kg
+        # The lean allowed shrinks with height, so the stage is upright and still before the legs touch.
+        share = min(1.0, h / p["GDN_BLEND_H_M"])
+        tilt_max = math.tan(math.radians(p["GDN_FINAL_TILT"] + (p["GDN_MAX_TILT"] - p["GDN_FINAL_TILT"]) * share))
+        # A regularised inverse: 1 / gain where the gain is large, easing to no lean at all where thrust and
+        # air cancel (the sign changes there, and a plain inverse would throw the stage from side to side).
+        tilt = wanted * per_rad / (per_rad * per_rad + LATERAL_GAIN_SOFT**2)
+        size = float(np.linalg.norm(tilt))
+        if size > tilt_max:
+            tilt *= tilt_max / size
+        axis = _unit(retrograde(nav) + np.array([tilt[0], tilt[1], 0.0]))
+        thrust = nav.mass_kg * vertical / max(-float(axis[2]), 0.5)
+        return GuidanceOutput(_vec3(axis), thrust, 1, True, legs, True)
 
     def safe(self, nav: NavState) -> GuidanceOutput:
         return GuidanceOutput((0.0, 0.0, -1.0), 0.0, 0, True, True, False)

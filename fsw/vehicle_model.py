@@ -81,6 +81,7 @@ class VehicleModel:
         self.gas_x_m = gas.x_m
         self.gas_r_m = gas.radius_m
         self.axial_drag_area_m2 = v.aero.cd0 * v.aero.reference_area_m2
+        self.body_aero = v.aero
         self.legs_footprint_m = v.legs.footprint_radius_m
 
     # --- environment ---------------------------------------------------------------------------------

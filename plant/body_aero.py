@@ -7,8 +7,9 @@ Drag opposes the airflow; lift lies in the plane of the body axis and the airflo
 airflow, on the side that makes eq. 23 hold for nose-first flight.
 
 Eq. 20 has CL(0) = -0.207, which an axisymmetric body cannot have (the lift direction is undefined in axial
-flow). Its lift is clipped at zero below the fit's zero crossing (7.08 deg): continuous, and exact eq. 20
-wherever the fit gives positive lift. The aerodynamic force acts at the centre of pressure x_cp.
+flow). Below LIFT_JOIN_DEG the lift coefficient rises linearly from zero to the fit's value there, so lift is
+continuous, zero in axial flow, and exact eq. 20 from LIFT_JOIN_DEG on. (Clipping at the fit's zero crossing,
+7.08 deg, would leave no lift at all below it and a cliff above.) The force acts at the centre of pressure.
 """
 
 from __future__ import annotations
@@ -20,6 +21,15 @@ from booster.mission import BodyAero
 Wrench = tuple[float, float, float, float, float, float]
 ZERO_WRENCH: Wrench = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 _MIN_SPEED_M_S = 1e-6
+LIFT_JOIN_DEG = 15.0
+
+
+def lift_coefficient(cl0: float, cl_alpha_per_rad: float, alpha_folded_rad: float) -> float:
+    """Eq. 20 from LIFT_JOIN_DEG up; below it the straight line from zero to the fit (see module docstring)."""
+    join = math.radians(LIFT_JOIN_DEG)
+    if alpha_folded_rad >= join:
+        return cl0 + cl_alpha_per_rad * alpha_folded_rad
+    return (cl0 + cl_alpha_per_rad * join) * alpha_folded_rad / join
 
 
 class BodyAeroModel:
@@ -33,9 +43,9 @@ class BodyAeroModel:
         self._x_cp_m = aero.x_cp_m
 
     def coefficients(self, alpha_folded_rad: float) -> tuple[float, float]:
-        """(CL, CD) of eq. 20 at the folded flow angle, lift clipped at zero (see module docstring)."""
+        """(CL, CD) of eq. 20 at the folded flow angle, lift ramped below LIFT_JOIN_DEG (module docstring)."""
         a = alpha_folded_rad
-        cl = max(0.0, self._cl0 + self._cla * a)
+        cl = lift_coefficient(self._cl0, self._cla, a)
         cd = self._cd0 + self._cda * a + self._cda2 * a * a
         return cl, cd
 
@@ -53,7 +63,7 @@ class BodyAeroModel:
         inv_v = 1.0 / speed
         vx, vy, vz = u * inv_v, v * inv_v, w * inv_v
         fx, fy, fz = -drag * vx, -drag * vy, -drag * vz
-        if lift > 0.0 and cross > 0.0:
+        if lift != 0.0 and cross > 0.0:
             # Lift direction: the (signed) body axis' component perpendicular to the flow, normalised.
             sx = 1.0 if u >= 0.0 else -1.0
             dot = sx * vx
