@@ -61,6 +61,7 @@ class AttitudeGains:
     ki_per_s2: float
     i_max_rad_s2: float
     roll_kd_per_s: float
+    stop_margin: float  # share of the estimated authority the rate shaping counts on for stopping
 
 
 @dataclass(frozen=True, slots=True)
@@ -148,13 +149,17 @@ class AttitudeController:
         for axis in (1, 2):
             err = float(theta[axis])
             # Never ask for a rate the available authority could not stop within the remaining angle.
-            stop = math.sqrt(2.0 * 0.7 * max(accel_limit_rad_s2[axis], 1e-9) * abs(err))
+            stop = math.sqrt(2.0 * g.stop_margin * max(accel_limit_rad_s2[axis], 1e-9) * abs(err))
             rate_cmd[axis] = math.copysign(min(g.kp_per_s * abs(err), stop, g.rate_max_rad_s), err)
         rate_err = rate_cmd - omega_b_rad_s
         rate_err[0] = 0.0
-        # Anti-windup: the integral term alone never exceeds i_max.
-        bound = g.i_max_rad_s2 / g.ki_per_s2 if g.ki_per_s2 > 0.0 else 0.0
-        self._integral = np.clip(self._integral + rate_err * dt, -bound, bound)
+        # Anti-windup: the integral term alone never exceeds i_max, nor half of what the actuators can do on
+        # that axis (an integrator wound past the authority keeps pushing long after the error has turned).
+        if g.ki_per_s2 > 0.0:
+            bound = np.minimum(g.i_max_rad_s2, 0.5 * np.array(accel_limit_rad_s2)) / g.ki_per_s2
+            self._integral = np.clip(self._integral + rate_err * dt, -bound, bound)
+        else:
+            self._integral = np.zeros(3)
         alpha = g.kr_per_s * rate_err + g.ki_per_s2 * self._integral
         alpha[0] = -g.roll_kd_per_s * float(omega_b_rad_s[0])
         inertia = np.array(inertia_kg_m2)

@@ -104,6 +104,7 @@ class FlightSoftware:
             ki_per_s2=p["ATT_KI"],
             i_max_rad_s2=p["ATT_I_MAX"],
             roll_kd_per_s=p["ATT_ROLL_KD"],
+            stop_margin=p["ATT_STOP_MARGIN"],
         )
 
     def params_changed(self) -> None:
@@ -268,7 +269,7 @@ class FlightSoftware:
         elif mode == FlightMode.AERO_DESCENT:
             out = g.aero_descent(nav, self.frame_dt_s)
         elif mode == FlightMode.LANDING_BURN:
-            out = g.landing_burn(nav, legs=legs_due(nav, self.params))
+            out = g.landing_burn(nav, legs_due(nav, self.params), self.frame_dt_s)
         else:
             out = g.safe(nav)  # LANDED, SAFED, ABORT: engines cut, surfaces neutral
         self.out.guidance = out

@@ -125,13 +125,18 @@ class Guidance:
         self.impact_ned_m: np.ndarray | None = None  # last prediction (updated at the predictor's rate)
         self.time_to_go_s = math.inf
         self.impact_vel_ned_m_s = np.zeros(3)
+        self._last_axis: np.ndarray | None = None
+        self._burn_tilt = np.zeros(2)
+        self._burn_sign = 0.0
         self._predicted_at_s = 0.0
         self._tilt = np.zeros(2)  # aero steering: nose offset from retrograde, horizontal NED (tan of angle)
         # Body normal force per radian of angle of attack near axial flow (per unit dynamic pressure): the
         # lift ramp's slope below eq. 20's range plus CD0 (the vehicle file's coefficients).
         aero = model.body_aero
         join = math.radians(LIFT_JOIN_DEG)
-        self._normal_area_per_rad_m2 = ((aero.cl0 + aero.cl_alpha_per_rad * join) / join + aero.cd0) * aero.reference_area_m2
+        self._normal_area_per_rad_m2 = (
+            (aero.cl0 + aero.cl_alpha_per_rad * join) / join + aero.cd0
+        ) * aero.reference_area_m2
 
     def update_impact(self, nav: NavState, fins_out: bool) -> np.ndarray:
         impact = predict_impact(self.model, nav, fins_out)
@@ -184,6 +189,7 @@ class Guidance:
 
     def reset_steering(self) -> None:
         self._tilt = np.zeros(2)
+        self._last_axis = None
 
     def final_deceleration_m_s2(self, mass_kg: float) -> float:
         """The gentle last part of the profile: never below what the throttle floor gives (with margin), or
@@ -222,7 +228,7 @@ class Guidance:
         cd_area = self.model.axial_drag_area_m2 + 4.0 * FIN_AXIAL_COEFFICIENT * self.model.fin_area_m2
         return 0.5 * air_density_kg_m3(nav.alt_m) * nav.speed_m_s**2 * cd_area
 
-    def landing_burn(self, nav: NavState, legs: bool) -> GuidanceOutput:
+    def landing_burn(self, nav: NavState, legs: bool, dt_s: float) -> GuidanceOutput:
         """Vertical: track the speed profile. Horizontal: position and velocity feedback, turned into a tilt of
         the stage through the net lateral force per radian of tilt, thrust's share minus the body's normal
         force. Early in the burn the air wins (the stage is pushed away from where its engine points), near
@@ -235,24 +241,48 @@ class Guidance:
         g = self.model.gravity_m_s2(nav.alt_m)
         # Thrust supplies what drag does not: the vertical specific force wanted, less the drag's share.
         vertical = max(g + a_up - self.drag_n(nav) / nav.mass_kg, 0.2 * g)
-        final = h < p["GDN_FINAL_H_M"]
-        # Over the last metres only the horizontal speed matters: the position is what it is.
-        position_gain = 0.0 if final else p["GDN_POS_KP"]
+        # Near the deck only the horizontal speed matters: the position gain fades out with height.
+        position_gain = p["GDN_POS_KP"] * min(1.0, h / p["GDN_POS_FADE_H_M"])
         wanted = position_gain * (self.target_ned_m[:2] - nav.pos_ned_m[:2]) - p["GDN_VEL_KP"] * nav.vel_ned_m_s[:2]
         qbar = 0.5 * air_density_kg_m3(nav.alt_m) * nav.speed_m_s**2
         per_rad = vertical - qbar * self._normal_area_per_rad_m2 / nav.mass_kg
         # The lean allowed shrinks with height, so the stage is upright and still before the legs touch.
-        share = min(1.0, h / p["GDN_BLEND_H_M"])
+        share = min(1.0, h / p["GDN_TILT_H_M"])
         tilt_max = math.tan(math.radians(p["GDN_FINAL_TILT"] + (p["GDN_MAX_TILT"] - p["GDN_FINAL_TILT"]) * share))
         # A regularised inverse: 1 / gain where the gain is large, easing to no lean at all where thrust and
         # air cancel (the sign changes there, and a plain inverse would throw the stage from side to side).
-        tilt = wanted * per_rad / (per_rad * per_rad + LATERAL_GAIN_SOFT**2)
+        feedforward = wanted * per_rad / (per_rad * per_rad + LATERAL_GAIN_SOFT**2)
+        # The model's gain is rough (wind, the fins' share): integrate what the accelerometers say is still
+        # missing, on the side the gain's sign says, and start over where thrust and air trade places.
+        sign = 1.0 if per_rad >= 0.0 else -1.0
+        if sign != self._burn_sign:
+            self._burn_sign = sign
+            self._burn_tilt = np.zeros(2)
+        felt = nav.specific_force_ned_m_s2[:2]
+        self._burn_tilt = self._burn_tilt + sign * p["GDN_LAT_KI"] * (wanted - felt) * dt_s
+        tilt = feedforward + self._burn_tilt
         size = float(np.linalg.norm(tilt))
         if size > tilt_max:
             tilt *= tilt_max / size
-        axis = _unit(retrograde(nav) + np.array([tilt[0], tilt[1], 0.0]))
+            self._burn_tilt = tilt - feedforward  # anti-windup: the integral holds at the limit
+        # Lean from the vertical, not from retrograde: slow near the deck, retrograde swings with every
+        # metre per second of sideways speed.
+        axis = self._rate_limited(_unit(np.array([tilt[0], tilt[1], -1.0])), dt_s)
         thrust = nav.mass_kg * vertical / max(-float(axis[2]), 0.5)
         return GuidanceOutput(_vec3(axis), thrust, 1, True, legs, True)
+
+    def _rate_limited(self, axis: np.ndarray, dt_s: float) -> np.ndarray:
+        """Turn the commanded axis no faster than GDN_AXIS_RATE: the attitude loop follows, never chases steps."""
+        last = self._last_axis
+        if last is None:
+            self._last_axis = axis
+            return axis
+        angle = math.acos(max(-1.0, min(1.0, float(axis @ last))))
+        step = math.radians(self.params["GDN_AXIS_RATE"]) * dt_s
+        if angle > step:
+            axis = _unit(last + (axis - last) * (step / angle))
+        self._last_axis = axis
+        return axis
 
     def safe(self, nav: NavState) -> GuidanceOutput:
         return GuidanceOutput((0.0, 0.0, -1.0), 0.0, 0, True, True, False)

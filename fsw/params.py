@@ -29,7 +29,7 @@ _DEFS: Final = (
     ParamDef("SEQ_ENTRY_ALT_M", 62_000.0, 20_000.0, 120_000.0, "m", "entry burn starts below this, descending"),
     ParamDef("SEQ_ENTRY_VMIN", 800.0, 200.0, 2500.0, "m/s", "entry burn ends at this speed at the latest"),
     ParamDef("SEQ_LEGS_ALT_M", 700.0, 50.0, 5000.0, "m", "legs deploy below this height of the feet"),
-    ParamDef("SEQ_TD_ALT_M", 0.6, 0.0, 5.0, "m", "feet height counted as on the deck"),
+    ParamDef("SEQ_TD_ALT_M", 0.0, -1.0, 5.0, "m", "feet height counted as on the deck (the legs report contact too)"),
     ParamDef("SEQ_TD_VZ", 3.0, 0.1, 10.0, "m/s", "descent speed below which a deck contact is a landing"),
     ParamDef("SEQ_ABORT_TILT", 60.0, 10.0, 180.0, "deg", "tilt in the landing burn that aborts"),
     # --- guidance ---------------------------------------------------------------------------------------
@@ -42,13 +42,18 @@ _DEFS: Final = (
     # Above what the throttle floor gives a near-empty stage at terminal speed (drag ~ weight there): the
     # profile stays reachable from below, so a stage that cannot hover never stops short of the deck.
     ParamDef("GDN_LAND_ACC", 15.0, 1.0, 30.0, "m/s2", "reference deceleration (thrust and drag) of the landing burn"),
-    ParamDef("GDN_TD_VEL", 0.8, 0.2, 2.0, "m/s", "descent speed aimed for at touchdown"),
+    ParamDef("GDN_TD_VEL", 0.5, 0.2, 2.0, "m/s", "descent speed aimed for at touchdown"),
     ParamDef("GDN_VZ_KP", 1.2, 0.0, 10.0, "1/s", "landing burn: vertical speed error to acceleration"),
-    ParamDef("GDN_POS_KP", 0.4, 0.0, 2.0, "1/s2", "landing burn: horizontal position error to acceleration"),
-    ParamDef("GDN_VEL_KP", 1.3, 0.0, 5.0, "1/s", "landing burn: horizontal velocity error to acceleration"),
-    ParamDef("GDN_MAX_TILT", 10.0, 0.0, 30.0, "deg", "largest tilt the landing burn asks for"),
-    ParamDef("GDN_FINAL_TILT", 2.0, 0.0, 10.0, "deg", "tilt limit at the deck (it grows to GDN_MAX_TILT over GDN_BLEND_H_M)"),
-    ParamDef("GDN_FINAL_H_M", 25.0, 0.0, 500.0, "m", "height of the final, gentle part of the landing burn"),
+    ParamDef("GDN_POS_KP", 0.8, 0.0, 2.0, "1/s2", "landing burn: horizontal position error to acceleration"),
+    ParamDef("GDN_VEL_KP", 2.5, 0.0, 5.0, "1/s", "landing burn: horizontal velocity error to acceleration"),
+    ParamDef("GDN_TILT_H_M", 60.0, 1.0, 1000.0, "m", "height over which the lean limit shrinks to GDN_FINAL_TILT"),
+    ParamDef("GDN_MAX_TILT", 15.0, 0.0, 30.0, "deg", "largest tilt the landing burn asks for"),
+    ParamDef("GDN_LAT_KI", 0.02, 0.0, 0.2, "rad/m", "landing burn: lean rate per m/s2 of lateral acceleration error"),
+    ParamDef("GDN_AXIS_RATE", 6.0, 0.5, 45.0, "deg/s", "fastest turn of the landing burn's commanded axis"),
+    ParamDef(
+        "GDN_FINAL_TILT", 4.5, 0.0, 10.0, "deg", "tilt limit at the deck (it grows to GDN_MAX_TILT over GDN_TILT_H_M)"
+    ),
+    ParamDef("GDN_POS_FADE_H_M", 80.0, 1.0, 1000.0, "m", "height over which the position gain fades out"),
     ParamDef("GDN_FINAL_ACC", 2.5, 0.5, 10.0, "m/s2", "deceleration at the deck (raised to the throttle floor)"),
     ParamDef("GDN_BLEND_H_M", 150.0, 10.0, 2000.0, "m", "height over which the deceleration eases to the final one"),
     # --- attitude control (PID) ----------------------------------------------------------------------
@@ -58,6 +63,8 @@ _DEFS: Final = (
     ParamDef("ATT_KI", 1.0, 0.0, 10.0, "1/s2", "integral of the rate error"),
     ParamDef("ATT_I_MAX", 0.3, 0.0, 2.0, "rad/s2", "anti-windup bound of the integral term"),
     ParamDef("ATT_ROLL_KD", 1.0, 0.0, 20.0, "1/s", "roll-rate damping"),
+    # The authority estimate sums each actuator's best case; cold-gas pods share one thrust between two axes.
+    ParamDef("ATT_STOP_MARGIN", 0.35, 0.05, 1.0, "", "share of the authority the rate shaping counts on to stop"),
     ParamDef("ATT_DOB_TAU_S", 0.3, 0.02, 5.0, "s", "disturbance observer: filter time constant"),
     # --- allocation --------------------------------------------------------------------------------------
     ParamDef("ALLOC_PINV", 0.0, 0.0, 1.0, "", "1: pseudo-inverse baseline instead of the QP"),

@@ -68,12 +68,14 @@ initial_state:
 environment:
   atmosphere: us76
   aerodynamics: true
-  wind_profile:                # steady westerlies with a jet near 12 km (assumption, typical Atlantic winter)
-    - {alt_m: 0, speed_m_s: 8, from_direction_deg: 270}
-    - {alt_m: 5000, speed_m_s: 20, from_direction_deg: 265}
-    - {alt_m: 12000, speed_m_s: 35, from_direction_deg: 260}
-    - {alt_m: 20000, speed_m_s: 10, from_direction_deg: 270}
-    - {alt_m: 40000, speed_m_s: 5, from_direction_deg: 270}
+  wind_profile:                # steady westerlies, a jet near 12 km (assumption: a fair recovery day; drone-ship
+                               # landings are waived off in strong surface wind)
+    - {alt_m: 0, speed_m_s: 4, from_direction_deg: 270}
+    - {alt_m: 2000, speed_m_s: 8, from_direction_deg: 268}
+    - {alt_m: 5000, speed_m_s: 12, from_direction_deg: 265}
+    - {alt_m: 12000, speed_m_s: 28, from_direction_deg: 260}
+    - {alt_m: 20000, speed_m_s: 8, from_direction_deg: 270}
+    - {alt_m: 40000, speed_m_s: 3, from_direction_deg: 270}
   turbulence:
     w20_m_s: 15.4              # MIL-F-8785C moderate: W20 = 30 kt
     probability_of_exceedance: 1.0e-3
