@@ -59,6 +59,27 @@ def _cmd_plant(args: argparse.Namespace) -> int:
     )
 
 
+def _address(text: str) -> tuple[str, int]:
+    host, _, port = text.rpartition(":")
+    if not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise argparse.ArgumentTypeError(f"expected HOST:PORT, got {text!r}")
+    return host, int(port)
+
+
+def _cmd_fsw(args: argparse.Namespace) -> int:
+    from fsw.executive import serve
+
+    mission = _mission(args)
+    return serve(
+        mission,
+        plant_address=args.plant,
+        gcs_address=args.gcs,
+        out_dir=args.out,
+        realtime=args.realtime,
+        speed=args.speed,
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="booster", description="Reusable-booster landing SITL over MAVLink")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -79,6 +100,17 @@ def build_parser() -> argparse.ArgumentParser:
     plant.add_argument("--realtime", action="store_true", help="pace to the wall clock instead of lockstep")
     plant.add_argument("--speed", type=float, default=1.0, help="real-time speed factor")
     plant.set_defaults(handler=_cmd_plant)
+
+    from booster.protocol import GCS_PORT
+
+    fsw = sub.add_parser("fsw", help="the flight software: fixed-rate loop between a plant and a ground station")
+    _add_common(fsw)
+    fsw.add_argument("--plant", type=_address, default=(LOCALHOST, PLANT_PORT), help="plant HOST:PORT")
+    fsw.add_argument("--gcs", type=_address, default=(LOCALHOST, GCS_PORT), help="ground station HOST:PORT")
+    fsw.add_argument("--out", type=Path, default=Path("runs/fsw"), help="where nav.csv and fsw.json go")
+    fsw.add_argument("--realtime", action="store_true", help="own fixed-rate loop on the wall clock")
+    fsw.add_argument("--speed", type=float, default=1.0, help="real-time speed factor (as the plant's)")
+    fsw.set_defaults(handler=_cmd_fsw)
     return parser
 
 

@@ -22,6 +22,7 @@ import scipy.sparse as sp
 
 from fsw.vehicle_model import FINS, VehicleModel
 
+_SOLVED = frozenset({int(osqp.SolverStatus.OSQP_SOLVED), int(osqp.SolverStatus.OSQP_SOLVED_INACCURATE)})
 # Variable layout: gimbal pitch, gimbal yaw, fins 1-4, cold gas 1z, 1y, 2z, 2y (all normalised -1..1)
 N_U = 10
 GIMBAL = slice(0, 2)
@@ -149,9 +150,8 @@ class QpAllocator:
         H = 2.0 * (Bn.T @ Bn + reg * np.eye(N_U))
         f = -2.0 * (Bn.T @ mn + self.w_rate * u_prev)
         self._solver.update(Px=H[self._rows, self._cols], q=f, l=low, u=high)
-        result = self._solver.solve()
-        status = result.info.status_val
-        solved = status in (osqp.constant("OSQP_SOLVED"), osqp.constant("OSQP_SOLVED_INACCURATE"))
+        result = self._solver.solve(raise_error=False)  # a failed solve falls back, it does not raise
+        solved = result.info.status_val in _SOLVED
         if not solved or result.x is None or not np.all(np.isfinite(result.x)):
             self.failures += 1
             fallback = self._fallback.allocate(moment_n_m, eff, u_prev, dt)

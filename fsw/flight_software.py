@@ -231,6 +231,12 @@ class FlightSoftware:
             return
         t = self.t_s
         mode = seq.mode
+        autostart = p["SEQ_AUTOSTART_S"]
+        if mode == FlightMode.STANDBY and autostart > 0.0 and t >= autostart and self.nav_ready:
+            # Unattended runs (tests, Monte Carlo): the same start frame whatever the wall clock does.
+            self.arm(True, False)
+            self.mission_start()
+            return
         if mode == FlightMode.COAST and separation_clear(seq.time_in_mode(t), p):
             seq.enter(FlightMode.FLIP, t, "clear of the second stage")
         elif mode == FlightMode.FLIP and aero_descent_direct(nav, self.out.pointing_error_rad, p):

@@ -24,6 +24,7 @@ class ParamDef:
 
 _DEFS: Final = (
     # --- sequencer ------------------------------------------------------------------------------------
+    ParamDef("SEQ_AUTOSTART_S", 0.0, 0.0, 3600.0, "s", "arm and start by itself at this plant time (0: wait for the GCS)"),
     ParamDef("SEQ_COAST_S", 3.0, 0.0, 60.0, "s", "coast after separation before the flip starts"),
     ParamDef("SEQ_FLIP_TOL_DEG", 15.0, 1.0, 60.0, "deg", "pointing error below which the flip is done"),
     ParamDef("SEQ_ENTRY_ALT_M", 62_000.0, 20_000.0, 120_000.0, "m", "entry burn starts below this, descending"),

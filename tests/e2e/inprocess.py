@@ -19,6 +19,9 @@ from plant.touchdown import Touchdown
 from plant.truth_log import TruthLog
 
 
+AUTOSTART_S = 0.5  # plant time of the automatic arm and start (the mission may set its own)
+
+
 @dataclass
 class InProcessRun:
     plant: Plant
@@ -35,7 +38,7 @@ def fly_inprocess(
     encoder = HilEncoder(mission.sensors.reference, mission.environment.earth_radius_m)
     plant_side, fsw_side = MemoryTransport.pair()
     _, fsw_gcs = MemoryTransport.pair()
-    params = ParamStore(mission.fsw.parameters)
+    params = ParamStore({"SEQ_AUTOSTART_S": AUTOSTART_S, **mission.fsw.parameters})
     fsw = FlightSoftware(mission, params)
     executive = Executive(
         fsw,
@@ -59,9 +62,6 @@ def fly_inprocess(
             for message in messages:
                 if executive._route(message):
                     executive._finish_frame(lockstep=True)
-        if not fsw.separated and fsw.nav_ready:
-            executive.commands.arm(True, False)
-            executive.commands.mission_start()
         for message in plant_ep.recv(0.0):
             if message.get_type() == "HIL_ACTUATOR_CONTROLS" and message.time_usec == out.truth.time_usec:
                 controls = p.validate_controls(list(message.controls), ideal_wrench=plant.ideal_wrench)
