@@ -31,6 +31,7 @@ test: lint
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_plant.py
+	$(BIN)/python benchmarks/bench_fsw.py
 
 clean:
 	rm -rf runs .pytest_cache .mypy_cache .ruff_cache

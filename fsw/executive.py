@@ -14,6 +14,7 @@ import csv
 import json
 import logging
 import math
+import resource
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -517,6 +518,7 @@ class Executive:
                 "bad_frames": self.fsw.ekf.stats.bad_frames,
             },
             "allocator_failures": self.fsw.qp.failures,
+            "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
             "controller_rejected_inputs": self.fsw.attitude.rejected,
             "gcs": {
                 "messages_sent": self.ground.stats.messages_sent,
