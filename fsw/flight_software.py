@@ -251,7 +251,7 @@ class FlightSoftware:
             if entry_burn_done(nav, along, propellant, LANDING_RESERVE_KG, p):
                 seq.enter(FlightMode.AERO_DESCENT, t, f"entry burn cut-off at {nav.speed_m_s:.0f} m/s")
                 self.guidance.reset_steering()
-        elif mode == FlightMode.AERO_DESCENT and landing_burn_due(self.guidance.ignition_due(nav), nav):
+        elif mode == FlightMode.AERO_DESCENT and landing_burn_due(self.guidance.ignition_due(nav), nav, p):
             seq.enter(FlightMode.LANDING_BURN, t, f"landing burn at {nav.feet_height_m():.0f} m")
         elif mode == FlightMode.LANDING_BURN and touched_down(nav, p, self.plant_touchdown):
             seq.enter(FlightMode.LANDED, t, "touchdown")

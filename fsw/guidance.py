@@ -22,6 +22,7 @@ from fsw.params import ParamStore
 from fsw.vehicle_model import VehicleModel, air_density_kg_m3
 
 LIFT_JOIN_DEG = 15.0  # the vehicle's lift ramp below eq. 20's range (the plant reads the file the same way)
+LANDING_THRUST_MARGIN = 0.8  # of one engine's full-thrust deceleration, kept for the feedback
 LATERAL_GAIN_SOFT = 8.0  # m/s^2 per rad: below this net lateral gain the landing burn hardly leans
 FIN_AXIAL_COEFFICIENT = 0.2  # eq. 28: pressure + interference drag of one fin, the skin friction aside
 
@@ -177,9 +178,13 @@ class Guidance:
         size = float(np.linalg.norm(wanted))
         if size > p["GDN_AERO_MAXACC"]:
             wanted *= p["GDN_AERO_MAXACC"] / size
-        felt = nav.specific_force_ned_m_s2[:2]
+        # Only the push across the flow is the steering's: the drag along it is in the prediction already.
+        along = -axis
+        wanted_3 = np.array([wanted[0], wanted[1], 0.0])
+        wanted_3 -= float(wanted_3 @ along) * along
+        felt_3 = nav.specific_force_ned_m_s2 - float(nav.specific_force_ned_m_s2 @ along) * along
         if miss_m > 0.0 and self.impact_ned_m is not None:
-            self._tilt = self._tilt - p["GDN_AERO_KI"] * (wanted - felt) * dt_s
+            self._tilt = self._tilt - p["GDN_AERO_KI"] * (wanted_3 - felt_3)[:2] * dt_s
         limit = math.tan(math.radians(p["GDN_AERO_MAXAOA"]))
         norm = float(np.linalg.norm(self._tilt))
         if norm > limit:
@@ -197,13 +202,18 @@ class Guidance:
         floor = self.model.min_throttle * self.model.thrust_per_engine_n / mass_kg - self.model.gravity_m_s2(0.0)
         return max(self.params["GDN_FINAL_ACC"], 1.2 * floor)
 
+    def reference_deceleration_m_s2(self, mass_kg: float) -> float:
+        """GDN_LAND_ACC, or what full thrust can give this mass with a margin if that is less."""
+        full = self.model.thrust_per_engine_n / mass_kg - self.model.gravity_m_s2(0.0)
+        return min(self.params["GDN_LAND_ACC"], LANDING_THRUST_MARGIN * full)
+
     def profile_deceleration_m_s2(self, height_m: float, mass_kg: float) -> float:
         """Deceleration along the profile: the reference one high up, easing linearly to the final one at the
         deck over GDN_BLEND_H_M, slowly enough for the throttle's rate limit."""
         p = self.params
         a_final = self.final_deceleration_m_s2(mass_kg)
         share = min(1.0, max(height_m, 0.0) / p["GDN_BLEND_H_M"])
-        return a_final + (p["GDN_LAND_ACC"] - a_final) * share
+        return a_final + (max(self.reference_deceleration_m_s2(mass_kg), a_final) - a_final) * share
 
     def speed_profile_m_s(self, height_m: float, mass_kg: float) -> float:
         """Descent speed the landing burn tracks against the height of the feet: v^2 = v_td^2 + 2 int a dh."""
@@ -211,7 +221,7 @@ class Guidance:
         h = max(height_m, 0.0)
         blend = p["GDN_BLEND_H_M"]
         a_final = self.final_deceleration_m_s2(mass_kg)
-        a_ref = max(p["GDN_LAND_ACC"], a_final)
+        a_ref = max(self.reference_deceleration_m_s2(mass_kg), a_final)
         low = min(h, blend)
         v_sq = p["GDN_TD_VEL"] ** 2 + 2.0 * a_final * low + (a_ref - a_final) * low * low / blend
         v_sq += 2.0 * a_ref * max(h - blend, 0.0)

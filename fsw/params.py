@@ -24,11 +24,14 @@ class ParamDef:
 
 _DEFS: Final = (
     # --- sequencer ------------------------------------------------------------------------------------
-    ParamDef("SEQ_AUTOSTART_S", 0.0, 0.0, 3600.0, "s", "arm and start by itself at this plant time (0: wait for the GCS)"),
+    ParamDef(
+        "SEQ_AUTOSTART_S", 0.0, 0.0, 3600.0, "s", "arm and start by itself at this plant time (0: wait for the GCS)"
+    ),
     ParamDef("SEQ_COAST_S", 3.0, 0.0, 60.0, "s", "coast after separation before the flip starts"),
     ParamDef("SEQ_FLIP_TOL_DEG", 15.0, 1.0, 60.0, "deg", "pointing error below which the flip is done"),
     ParamDef("SEQ_ENTRY_ALT_M", 62_000.0, 20_000.0, 120_000.0, "m", "entry burn starts below this, descending"),
     ParamDef("SEQ_ENTRY_VMIN", 800.0, 200.0, 2500.0, "m/s", "entry burn ends at this speed at the latest"),
+    ParamDef("SEQ_LAND_MAX_ALT", 6000.0, 500.0, 30000.0, "m", "the landing burn never lights above this"),
     ParamDef("SEQ_LEGS_ALT_M", 700.0, 50.0, 5000.0, "m", "legs deploy below this height of the feet"),
     ParamDef("SEQ_TD_ALT_M", 0.0, -1.0, 5.0, "m", "feet height counted as on the deck (the legs report contact too)"),
     ParamDef("SEQ_TD_VZ", 3.0, 0.1, 10.0, "m/s", "descent speed below which a deck contact is a landing"),

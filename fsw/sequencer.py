@@ -58,9 +58,11 @@ def entry_burn_done(
     )
 
 
-def landing_burn_due(ignition_due: bool, nav: NavState) -> bool:
-    """AERO_DESCENT -> LANDING_BURN: the guidance's ignition condition, while falling."""
-    return ignition_due and float(nav.vel_ned_m_s[2]) > 0.0
+def landing_burn_due(ignition_due: bool, nav: NavState, params: ParamStore) -> bool:
+    """AERO_DESCENT -> LANDING_BURN: the guidance's ignition condition, while falling, and low enough that the
+    air has done its braking (high up, the profile test alone would light the engine far too early)."""
+    low = nav.feet_height_m() <= params["SEQ_LAND_MAX_ALT"]
+    return ignition_due and low and float(nav.vel_ned_m_s[2]) > 0.0
 
 
 def touched_down(nav: NavState, params: ParamStore, plant_says_touchdown: bool) -> bool:

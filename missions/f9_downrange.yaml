@@ -59,11 +59,11 @@ vehicle:
 
 initial_state:
   # Just after separation on a drone-ship profile: ~2 km/s, climbing (FALCON9.md timeline), engines off.
-  # Propellant: FALCON9.md "entry plus landing burns need a few tens of tonnes": 34 t on a 22.2 t dry stage.
+  # Propellant: FALCON9.md "entry plus landing burns need a few tens of tonnes": 20 t on a 22.2 t dry stage.
   alt_m: 80000
   pos_n_m: -340000             # the drone ship is the NED origin; a ballistic fall would carry the stage ~360 km
   pos_e_m: 0
-  mass_kg: 56200
+  mass_kg: 42200
   vel_ned_m_s: [1880.0, 0.0, -500.0]
   euler_deg: [0.0, 15.0, 0.0]  # nose along the velocity, engines aft
   omega_b_deg_s: [0.0, 0.0, 0.0]

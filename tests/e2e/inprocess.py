@@ -18,7 +18,6 @@ from plant.simulation import Plant
 from plant.touchdown import Touchdown
 from plant.truth_log import TruthLog
 
-
 AUTOSTART_S = 0.5  # plant time of the automatic arm and start (the mission may set its own)
 
 
