@@ -136,6 +136,13 @@ class ChannelScaling:
     cold_gas_max_n: float
 
 
+# (name, low, high) per channel index, for the per-frame check (built once from the tables above)
+_LIMITS_FULL: Final = tuple((c.name, *CHANNEL_RANGE[c]) for c in Channel)
+_LIMITS_WRENCH: Final = tuple(
+    (WrenchChannel(c).name, -1.0, 1.0) if c <= WrenchChannel.MZ else (c.name, *CHANNEL_RANGE[c]) for c in Channel
+)
+
+
 class ActuatorValueError(ValueError):
     """An actuator command that must not be integrated: names the channel and the value."""
 
@@ -145,13 +152,12 @@ def validate_controls(controls: tuple[float, ...] | list[float], *, ideal_wrench
     if len(controls) != N_CHANNELS:
         raise ActuatorValueError(f"HIL_ACTUATOR_CONTROLS.controls has {len(controls)} values, expected {N_CHANNELS}")
     values = [float(v) for v in controls]
+    table = _LIMITS_WRENCH if ideal_wrench else _LIMITS_FULL
     for index, value in enumerate(values):
-        if ideal_wrench and index <= WrenchChannel.MZ:
-            low, high = -1.0, 1.0
-            name = WrenchChannel(index).name
-        else:
-            low, high = CHANNEL_RANGE[Channel(index)]
-            name = Channel(index).name
+        name, low, high = table[index]
+        # One comparison chain per channel: NaN fails it, so only the failing channel pays for the details.
+        if low <= value <= high:
+            continue
         if not math.isfinite(value):
             raise ActuatorValueError(f"HIL_ACTUATOR_CONTROLS.controls[{index}] ({name}) is not finite ({value})")
         if not low <= value <= high:

@@ -23,6 +23,7 @@ import scipy.sparse as sp
 from fsw.vehicle_model import FINS, VehicleModel
 
 _SOLVED = frozenset({int(osqp.SolverStatus.OSQP_SOLVED), int(osqp.SolverStatus.OSQP_SOLVED_INACCURATE)})
+FIN_MIN_QBAR_PA = 1500.0
 # Variable layout: gimbal pitch, gimbal yaw, fins 1-4, cold gas 1z, 1y, 2z, 2y (all normalised -1..1)
 N_U = 10
 GIMBAL = slice(0, 2)
@@ -57,7 +58,9 @@ def effectiveness(model: VehicleModel, fc: FlightCondition) -> Effectiveness:
         B[1, 0] = fc.thrust_n * lever * model.gimbal_max_rad
         B[2, 1] = fc.thrust_n * lever * model.gimbal_max_rad
         available[GIMBAL] = True
-    if fc.fins_deployed and fc.dynamic_pressure_pa > 1.0:
+    # Slow, the fins do little and the FSW, which does not know the wind, cannot tell which way the air flows
+    # past them (their effect reverses with it): they are left alone.
+    if fc.fins_deployed and fc.dynamic_pressure_pa > FIN_MIN_QBAR_PA:
         per_rad = fc.dynamic_pressure_pa * model.fin_area_m2 * model.fin_slope_per_rad(fc.mach) * fc.flow_sign
         d = model.fin_x_m - fc.x_cm_m
         r = model.fin_r_m
