@@ -53,7 +53,7 @@ def effectiveness(model: VehicleModel, fc: FlightCondition) -> Effectiveness:
     B = np.zeros((3, N_U))
     available = np.zeros(N_U, dtype=bool)
     lever = fc.x_cm_m - model.x_engine_m
-    if fc.thrust_n > 0.0:
+    if fc.thrust_n > 1.0:  # a newton is no engine: keeps the pseudo-inverse away from subnormal numbers
         # Small-angle gimbal moments: T L delta (see plant/dynamics.py for the sign convention).
         B[1, 0] = fc.thrust_n * lever * model.gimbal_max_rad
         B[2, 1] = fc.thrust_n * lever * model.gimbal_max_rad
@@ -112,7 +112,8 @@ class PinvAllocator:
         started = time.perf_counter()
         moment_n_m, valid = _request(moment_n_m)
         low, high = _bounds(eff, u_prev, dt)
-        u = np.clip(np.linalg.pinv(eff.B) @ moment_n_m, low, high)
+        u = np.linalg.pinv(eff.B) @ moment_n_m
+        u = np.clip(u, low, high) if np.all(np.isfinite(u)) else np.clip(np.zeros(N_U), low, high)
         achieved = eff.B @ u
         return AllocationResult(u, achieved, moment_n_m - achieved, time.perf_counter() - started, valid)
 
@@ -137,7 +138,7 @@ class QpAllocator:
             polishing=False,
             eps_abs=1e-5,
             eps_rel=1e-5,
-            max_iter=200,
+            max_iter=1000,  # warm-started it needs tens; a cold start on a saturated request may need more
         )
         self._fallback = PinvAllocator()
         self.failures = 0

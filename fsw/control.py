@@ -90,8 +90,9 @@ class DisturbanceObserver:
 
     def update(self, omega_b_rad_s: np.ndarray, inertia_kg_m2: tuple[float, float, float], dt: float) -> np.ndarray:
         omega = np.asarray(omega_b_rad_s, dtype=float)
-        if not _finite(omega) or dt <= 0.0:
+        if not _finite(omega) or not math.isfinite(dt) or dt <= 0.0:
             self.rejected += 1
+            self._last_omega = None  # the next good sample starts the difference afresh
             return self.estimate
         if self._last_omega is not None:
             inertia = np.array(inertia_kg_m2)
@@ -139,7 +140,7 @@ class AttitudeController:
         accel_limit_rad_s2: tuple[float, float, float],
         dt: float,
     ) -> AttitudeOutput:
-        inputs = np.array([*q, *omega_b_rad_s, *x_des_ned, *inertia_kg_m2, dt])
+        inputs = np.array([*q, *omega_b_rad_s, *x_des_ned, *inertia_kg_m2, *accel_limit_rad_s2, dt])
         if not _finite(inputs) or dt <= 0.0 or np.linalg.norm(x_des_ned) < 1e-9:
             self.rejected += 1
             return AttitudeOutput((0.0, 0.0, 0.0), math.nan, (0.0, 0.0, 0.0), False)

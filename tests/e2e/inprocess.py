@@ -9,11 +9,11 @@ from pathlib import Path
 from booster import protocol as p
 from booster.link import MavEndpoint, MemoryTransport
 from booster.mission import Mission
-from fsw.executive import Executive
+from fsw.executive import Executive, ExecutiveTiming
 from fsw.flight_software import FlightSoftware
 from fsw.params import ParamStore
 from plant.actuators import ActuatorCommand
-from plant.hil_codec import HilEncoder
+from plant.hil_codec import HilEncoder, statustext
 from plant.simulation import Plant
 from plant.touchdown import Touchdown
 from plant.truth_log import TruthLog
@@ -44,6 +44,7 @@ def fly_inprocess(
         MavEndpoint(fsw_side, p.SYSID_VEHICLE, p.COMPID_AUTOPILOT),
         MavEndpoint(fsw_gcs, p.SYSID_VEHICLE, p.COMPID_AUTOPILOT),
         pace_standby=False,
+        timing=ExecutiveTiming(linger_s=0.0),
     )
     plant_ep = MavEndpoint(plant_side, p.SYSID_PLANT, p.COMPID_PLANT)
     truth = TruthLog()
@@ -70,6 +71,19 @@ def fly_inprocess(
             break
         plant.advance(command)
         out = plant.observe()
+    # As the HIL server does: the last frame, then how the run ended.
+    ended = (
+        f"{p.PLANT_TOUCHDOWN_PREFIX} {out.touchdown.outcome}"
+        if out.touchdown is not None
+        else f"{p.PLANT_END_PREFIX} timeout"
+    )
+    for message in [*encoder.frame_messages(out), statustext(ended)]:
+        plant_ep.send(message)
+    while messages := executive.plant.recv(0.0):
+        for message in messages:
+            if executive._route(message):
+                executive._finish_frame(lockstep=True)
+    executive._linger()
     if out_dir is not None:
         truth.write(out_dir / "truth.csv")
         executive.write_outputs(out_dir, "in-process")

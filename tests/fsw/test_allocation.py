@@ -9,6 +9,7 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
+from fsw import allocation
 from fsw.allocation import (
     FIN,
     GAS,
@@ -31,6 +32,8 @@ MODEL = VehicleModel(make_mission("terminal_descent"))
 PARAMS = ParamStore()
 W_EFFORT, W_RATE = PARAMS["ALLOC_W_EFFORT"], PARAMS["ALLOC_W_RATE"]
 X_CM = MODEL.x_cm_m(31_000.0)
+# Dynamic pressure at and below which the fins are left alone (1 Pa when first written, then raised to 1500 Pa).
+FIN_QBAR = float(getattr(allocation, "FIN_MIN_QBAR_PA", 1.0))
 
 
 def condition(**changes: float | bool) -> FlightCondition:
@@ -51,9 +54,12 @@ def condition(**changes: float | bool) -> FlightCondition:
 def flight_conditions(draw: st.DrawFn) -> FlightCondition:
     mass = draw(st.floats(MODEL.dry_mass_kg, 228_000.0))
     return FlightCondition(
-        thrust_n=draw(st.one_of(st.just(0.0), st.floats(0.0, 2.5e6))),
-        # Zero, the few pascals around the fins' 1 Pa cut-off, or anything up to max-q.
-        dynamic_pressure_pa=draw(st.one_of(st.just(0.0), st.floats(0.0, 10.0), st.floats(0.0, 50e3))),
+        # No subnormal thrust: np.linalg.pinv overflows on it (test_pinv_with_a_subnormal_thrust).
+        thrust_n=draw(st.one_of(st.just(0.0), st.floats(0.0, 2.5e6, allow_subnormal=False))),
+        # Zero, around the fins' cut-off, or anything up to max-q.
+        dynamic_pressure_pa=draw(
+            st.one_of(st.just(0.0), st.floats(0.5 * FIN_QBAR, 2.0 * FIN_QBAR), st.floats(0.0, 50e3))
+        ),
         mach=draw(st.floats(0.3, 5.0)),
         flow_sign=draw(st.sampled_from([-1.0, 1.0])),
         x_cm_m=MODEL.x_cm_m(mass),
@@ -98,7 +104,8 @@ def test_gimbal_only_with_thrust() -> None:
     off = effectiveness(MODEL, condition(thrust_n=0.0))
     assert not off.available[GIMBAL].any()
     assert np.all(off.B[:, GIMBAL] == 0.0)
-    on = effectiveness(MODEL, condition(thrust_n=1.0))
+    assert not effectiveness(MODEL, condition(thrust_n=1.0)).available[GIMBAL].any()  # a newton is no engine
+    on = effectiveness(MODEL, condition(thrust_n=2.0))
     assert on.available[GIMBAL].all()
 
 
@@ -116,9 +123,14 @@ def test_positive_gimbal_pitch_gives_positive_pitch_moment() -> None:
 
 @pytest.mark.parametrize(
     ("deployed", "qbar", "available"),
-    [(True, 1.0, False), (True, math.nextafter(1.0, 2.0), True), (False, 50e3, False), (True, 0.0, False)],
+    [
+        (True, FIN_QBAR, False),
+        (True, math.nextafter(FIN_QBAR, math.inf), True),
+        (False, 50e3, False),
+        (True, 0.0, False),
+    ],
 )
-def test_fins_only_deployed_and_above_1_pa(deployed: bool, qbar: float, available: bool) -> None:
+def test_fins_only_deployed_and_above_the_cut_off(deployed: bool, qbar: float, available: bool) -> None:
     eff = effectiveness(MODEL, condition(fins_deployed=deployed, dynamic_pressure_pa=qbar))
     assert bool(eff.available[FIN].all()) is available
     assert bool(eff.available[FIN].any()) is available
@@ -192,8 +204,10 @@ def test_qp_reproduces_a_feasible_request(fc: FlightCondition, u_frac: list[floa
     assume(norm > 0.0)
     result = QpAllocator(0.0, W_RATE).allocate(request, eff, u0, 1.0)
     assert result.ok
-    # 1e-3 relative: OSQP stops at eps 1e-5 on the normalised problem; what it leaves is ~1e-5 here.
-    assert float(np.linalg.norm(result.achieved_n_m - request)) <= 1e-3 * norm
+    # 1e-3 relative: OSQP stops at eps 1e-5 on the normalised problem; what it leaves is ~1e-5 here. Its
+    # tolerance is absolute, though, so tiny requests are met only to ~1e-5 of max |B|: a floor at 1e-4 of it.
+    floor = 1e-4 * max(float(np.max(np.abs(eff.B))), 1.0)
+    assert float(np.linalg.norm(result.achieved_n_m - request)) <= 1e-3 * norm + floor
 
 
 @settings(max_examples=100, deadline=None)
@@ -212,10 +226,15 @@ def test_qp_is_the_regularised_optimum(fc: FlightCondition, u_frac: list[float])
     assume(np.all(np.abs(u_star) < 0.99))  # bounds inactive, or the closed form does not apply
     result = QpAllocator(W_EFFORT, W_RATE).allocate(request, eff, u0, 1.0)
     assert result.ok
-    # Cost within 1e-6 of the optimum's (OSQP's eps 1e-5 in u, squared into the cost, plus the cost's scale).
-    assert objective(eff, result.u, request, u0) <= objective(eff, u_star, request, u0) + 1e-6
-    # The achieved moment within 1e-3 of the request norm of the optimum's achieved moment.
-    np.testing.assert_allclose(result.achieved_n_m, eff.B @ u_star, atol=1e-3 * float(np.linalg.norm(request)))
+    # Cost within 1e-5 of the optimum's. Not tighter, and u itself not compared: along B's null space (four
+    # fins, three moments) the cost's curvature is only 2 (w_e + w_r) = 2.2e-3, so OSQP's eps of 1e-5 leaves u
+    # there up to ~0.03 off the optimum (fins alone at Mach 1), costing up to ~4e-6; the moment is unaffected.
+    j_star = objective(eff, u_star, request, u0)
+    assert objective(eff, result.u, request, u0) <= j_star + 1e-5 * (1.0 + j_star)
+    # The achieved moment within 1e-3 of the request norm of the optimum's, with the absolute floor of
+    # test_qp_reproduces_a_feasible_request.
+    atol = 1e-3 * float(np.linalg.norm(request)) + 1e-4 * scale
+    np.testing.assert_allclose(result.achieved_n_m, eff.B @ u_star, rtol=0.0, atol=atol)
 
 
 SHARED_QP = QpAllocator(W_EFFORT, W_RATE)  # one solver across examples, warm-started, as in flight
@@ -254,15 +273,17 @@ def test_qp_no_worse_than_clipped_pseudo_inverse(
     pinv = PinvAllocator().allocate(request, eff, u_prev, DT)
     scale = max(float(np.max(np.abs(eff.B))), 1.0)
     # The QP minimises the residual plus small effort and rate penalties, so the statement that holds is on
-    # its cost: no worse than the clipped pseudo-inverse's (1e-6: solver tolerance on a cost of order 1-100).
+    # its cost: no worse than the clipped pseudo-inverse's. Tolerance 1e-5 relative: OSQP runs at
+    # eps_rel = eps_abs = 1e-5, and its u error of that order moves a cost of ~|r|^2 by ~2 |r| 1e-5 (a
+    # 1e-6 tolerance fails on fins at Mach 1 with the cold gas: 76.58032 against 76.58017).
     j_qp, j_pinv = objective(eff, qp.u, request, u_prev), objective(eff, pinv.u, request, u_prev)
-    assert j_qp <= j_pinv + 1e-6 * (1.0 + j_pinv)
+    assert j_qp <= j_pinv + 1e-5 * (1.0 + j_pinv)
     # Hence on the residual: |r_qp|^2 <= |r_pinv|^2 + the penalties the pseudo-inverse's u would pay
-    # (normalised units), plus the same 1e-6 relative.
+    # (normalised units), plus the same 1e-5 relative.
     r_qp = float(np.linalg.norm(qp.unallocated_n_m)) / scale
     r_pinv = float(np.linalg.norm(pinv.unallocated_n_m)) / scale
     penalty = W_EFFORT * float(pinv.u @ pinv.u) + W_RATE * float((pinv.u - u_prev) @ (pinv.u - u_prev))
-    assert r_qp**2 <= r_pinv**2 + penalty + 1e-6 * (1.0 + r_pinv**2)
+    assert r_qp**2 <= r_pinv**2 + penalty + 1e-5 * (1.0 + j_pinv)
 
 
 def test_qp_can_leave_more_residual_than_pinv_by_design() -> None:
@@ -283,12 +304,6 @@ def test_qp_can_leave_more_residual_than_pinv_by_design() -> None:
     assert excess > 1e-6
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="fsw/allocation.py:137 max_iter=200: from a cold start OSQP stops at 'maximum iterations reached' "
-    "on this small box QP (primal residual 1.5e-4) and the frame silently degrades to the clipped "
-    "pseudo-inverse with ok=False; warm-started, the same problem solves in 25 iterations",
-)
 def test_qp_converges_from_a_cold_start() -> None:
     # Found by hypothesis: engine lit, cold gas on, fins stowed (their bounds collapse to 0 = 0); pure yaw at
     # 6x the authority, the gimbal rate-limited around u_prev.
@@ -300,6 +315,15 @@ def test_qp_converges_from_a_cold_start() -> None:
     result = qp.allocate(np.array([0.0, 0.0, 6.0]) * reach(eff), eff, u_prev, DT)
     assert result.ok
     assert qp.failures == 0
+
+
+def test_pinv_with_a_subnormal_thrust() -> None:
+    eff = effectiveness(MODEL, condition(thrust_n=2.2250738585e-313, fins_deployed=False, cold_gas=False))
+    u_prev = np.zeros(N_U)
+    with np.errstate(all="ignore"):
+        result = PinvAllocator().allocate(np.array([0.0, 0.0, 2.0]) * reach(eff), eff, u_prev, DT)
+    assert np.all(np.isfinite(result.u))
+    check_result(result, np.array([0.0, 0.0, 2.0]) * reach(eff), eff, u_prev)
 
 
 @pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])

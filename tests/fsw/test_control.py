@@ -384,12 +384,6 @@ def test_zero_x_des_and_bad_dt_are_refused(inertia: Vec3) -> None:
     assert ctl.rejected == 3
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="fsw/control.py:142-143 checks q, omega, x_des, inertia and dt but not accel_limit_rad_s2: a NaN "
-    "authority gives valid=True with a NaN moment, and line 160 clips the integral to NaN bounds so every "
-    "later output stays NaN until reset()",
-)
 def test_non_finite_accel_limit_is_refused(inertia: Vec3) -> None:
     ctl = AttitudeController(default_gains())
     q, x_des = (1.0, 0.0, 0.0, 0.0), (math.cos(0.1), math.sin(0.1), 0.0)
@@ -472,11 +466,6 @@ def test_observer_rejects_non_finite_omega(bad: float) -> None:
     assert np.all(np.isfinite(obs.estimate))
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="fsw/control.py:93 tests dt <= 0.0 only: a NaN (or inf) dt passes, alpha becomes NaN at line 99 "
-    "and the estimate stays NaN for good (reset() is the only way out)",
-)
 def test_observer_rejects_non_finite_dt() -> None:
     obs = DisturbanceObserver(0.3)
     obs.update(np.zeros(3), (1.0, 1.0, 1.0), DT)
@@ -485,12 +474,6 @@ def test_observer_rejects_non_finite_dt() -> None:
     assert np.all(np.isfinite(obs.estimate))
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="fsw/control.py:93-98: after a rejected omega the next update differences across two frames but "
-    "divides by one dt, so the felt moment doubles for that step and the estimate jumps by about "
-    "dt/(tau+dt) * (M + D)",
-)
 def test_observer_is_not_disturbed_by_one_dropped_sample() -> None:
     # A body accelerating steadily under M + D: dropping one omega sample should cost nothing (the gap is
     # known), the estimate staying within 1 % of D.

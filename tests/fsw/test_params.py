@@ -54,8 +54,10 @@ def test_store_starts_at_the_defaults() -> None:
 def test_set_refuses_non_finite_and_keeps_the_old_value(name: str, bad: float) -> None:
     store = ParamStore()
     before = store[name]
-    with pytest.raises(ParamError, match=re.escape(name)):
+    with pytest.raises(ParamError, match=re.escape(name)) as info:
         store.set(name, bad)
+    # Said as such, not as "nan outside [...]" (NaN fails every comparison, so a range check alone would refuse it).
+    assert "not finite" in str(info.value)
     assert store[name] == before
 
 
