@@ -68,7 +68,7 @@ environment:
   atmosphere: us76             # section 5.3 (COESA)
   aerodynamics: true
 
-sensors:
+sensors:                       # the thesis has no sensors: tactical-grade assumptions, as in f9_downrange.yaml
   imu: {accel_noise_m_s2: 0.02, accel_bias_m_s2: 0.02, accel_bias_walk_m_s2_sqrt_s: 1.0e-4,
         gyro_noise_rad_s: 1.0e-4, gyro_bias_rad_s: 5.0e-5, gyro_bias_walk_rad_s_sqrt_s: 1.0e-6}
   gps: {rate_hz: 10, pos_noise_h_m: 1.5, pos_noise_v_m: 3.0, vel_noise_m_s: 0.05, latency_s: 0.1}
