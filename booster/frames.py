@@ -14,6 +14,18 @@ Quat = tuple[float, float, float, float]
 Vec3 = tuple[float, float, float]
 
 
+def quat_multiply(a: Quat, b: Quat) -> Quat:
+    """Hamilton product a (x) b, scalar first."""
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return (
+        aw * bw - ax * bx - ay * by - az * bz,
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+    )
+
+
 def quat_from_euler_rad(roll: float, pitch: float, yaw: float) -> Quat:
     """3-2-1 (yaw, pitch, roll) Euler angles to the body-to-NED quaternion (w, x, y, z)."""
     cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from booster.frames import Quat, Vec3, rotation_matrix
+from booster.frames import Quat, Vec3, quat_multiply, rotation_matrix
 from booster.mission import Sensors
 from fsw.vehicle_model import VehicleModel
 
@@ -81,17 +81,6 @@ class InnovationStats:
 
 def _skew(v: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
-
-
-def _quat_mul(a: Quat, b: Quat) -> Quat:
-    aw, ax, ay, az = a
-    bw, bx, by, bz = b
-    return (
-        aw * bw - ax * bx - ay * by - az * bz,
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-    )
 
 
 def _quat_exp(rotation: np.ndarray) -> Quat:
@@ -178,7 +167,7 @@ class Ekf:
         acc_ned = R @ a_b + np.array([0.0, 0.0, g])
         self.p = self.p + self.v * dt + 0.5 * acc_ned * dt * dt
         self.v = self.v + acc_ned * dt
-        self.q = _normalised(_quat_mul(self.q, _quat_exp(w_b * dt)))
+        self.q = _normalised(quat_multiply(self.q, _quat_exp(w_b * dt)))
         F = np.eye(N_ERR)
         F[DP, DV] = np.eye(3) * dt
         F[DV, DTH] = -R @ _skew(a_b) * dt
@@ -222,7 +211,7 @@ class Ekf:
         for _, p_then, v_then in self._history:
             p_then += dx[DP]
             v_then += dx[DV]
-        self.q = _normalised(_quat_mul(self.q, _quat_exp(dx[DTH])))
+        self.q = _normalised(quat_multiply(self.q, _quat_exp(dx[DTH])))
         self.ba = self.ba + dx[DBA]
         self.bg = self.bg + dx[DBG]
         self.stats.accepted[kind] += 1

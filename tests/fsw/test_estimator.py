@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from scipy.stats import chi2
 
-from booster.frames import Quat, quat_from_euler_rad, rotation_matrix
+from booster.frames import Quat, quat_from_euler_rad, quat_multiply, rotation_matrix
 from booster.mission import Mission
 from fsw.estimator import EST_GPS_GLITCH, GPS_RESET_AFTER_S, Ekf, GpsReading, ImuReading
 from fsw.vehicle_model import VehicleModel
@@ -37,17 +37,6 @@ ACCEL_DIR = np.array([-0.05, 0.02, -1.0]) / np.linalg.norm([-0.05, 0.02, -1.0])
 ACCEL_NED = 12.0 * ACCEL_DIR
 P0 = np.array([INIT.pos_n_m, INIT.pos_e_m, -INIT.alt_m])
 V0 = np.array(INIT.vel_ned_m_s)
-
-
-def quat_mul(a: Quat, b: Quat) -> Quat:
-    aw, ax, ay, az = a
-    bw, bx, by, bz = b
-    return (
-        aw * bw - ax * bx - ay * by - az * bz,
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-    )
 
 
 def small_rotation(theta: np.ndarray) -> Quat:
@@ -77,7 +66,7 @@ class Run:
         self.ekf = Ekf(SENSORS, MODEL, DT)
         fix = self.gps_reading()
         # Initial errors drawn from the covariance the filter is given: the NEES test needs that.
-        q0 = quat_mul(Q_TRUE, small_rotation(self.rng.normal(0.0, ATT_SIGMA_RAD, 3)))
+        q0 = quat_multiply(Q_TRUE, small_rotation(self.rng.normal(0.0, ATT_SIGMA_RAD, 3)))
         self.ekf.initialise(
             0.0,
             fix.pos_ned_m,

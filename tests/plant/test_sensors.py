@@ -11,7 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from booster.frames import geodetic_to_ned, ned_to_geodetic
+from booster.frames import geodetic_to_ned, ned_to_geodetic, quat_multiply
 from booster.mission import Barometer, GeoReference, Gps, Imu, RadarAltimeter, Sensors
 from plant.sensors import (
     EARTH_RADIUS_M,
@@ -35,23 +35,12 @@ def _q_axis_angle(axis: Vec3, angle_rad: float) -> Quat:
     return (math.cos(0.5 * angle_rad), s * ax, s * ay, s * az)
 
 
-def _q_mul(a: Quat, b: Quat) -> Quat:
-    aw, ax, ay, az = a
-    bw, bx, by, bz = b
-    return (
-        aw * bw - ax * bx - ay * by - az * bz,
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-    )
-
-
 NOSE_UP: Quat = _q_axis_angle((0.0, 1.0, 0.0), math.pi / 2)  # pitch +90 deg: engines (body -x) point down
 
 
 def _tilted(tilt_rad: float, azimuth_rad: float) -> Quat:
     """Nose-up attitude tilted by `tilt_rad` about the horizontal NED axis at `azimuth_rad` from north."""
-    return _q_mul(_q_axis_angle((math.cos(azimuth_rad), math.sin(azimuth_rad), 0.0), tilt_rad), NOSE_UP)
+    return quat_multiply(_q_axis_angle((math.cos(azimuth_rad), math.sin(azimuth_rad), 0.0), tilt_rad), NOSE_UP)
 
 
 def _config(
@@ -341,7 +330,7 @@ def test_magnetometer_matches_quaternion_conjugation(q_raw: Quat) -> None:
     config = _config(magnetic_field_ned_gauss=field_ned)
     mag = _suite(config).sample(_truth(0.0, q_wxyz=q_raw)).imu.mag_b_gauss
     conj = (q[0], -q[1], -q[2], -q[3])
-    expected = _q_mul(_q_mul(conj, (0.0, *field_ned)), q)[1:]
+    expected = quat_multiply(quat_multiply(conj, (0.0, *field_ned)), q)[1:]
     for got, want in zip(mag, expected, strict=True):
         assert abs(got - want) < 0.01  # 5 sigma of the 0.002 gauss noise
 
