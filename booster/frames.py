@@ -43,8 +43,9 @@ def euler_rad_from_quat(q: Quat) -> Vec3:
     """(roll, pitch, yaw) for display; pitch is clamped at +-90 deg (use `thesis_pitch_rad` past vertical)."""
     w, x, y, z = q
     roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
-    sin_pitch = max(-1.0, min(1.0, 2.0 * (w * y - z * x)))
-    pitch = math.asin(sin_pitch)
+    sin_pitch = 2.0 * (w * y - z * x)
+    # NaN must stay NaN (a diverged estimate shown as such), which min/max would not keep.
+    pitch = math.asin(max(-1.0, min(1.0, sin_pitch))) if math.isfinite(sin_pitch) else math.nan
     yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
     return roll, pitch, yaw
 

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from typing import Final, NamedTuple, Protocol
 
 from booster import protocol as p
+from booster.frames import euler_rad_from_quat
 from booster.link import MavEndpoint, MavMessage, mavlink
 from booster.protocol import FlightMode
 from fsw.params import ParamError, ParamStore
@@ -243,21 +244,8 @@ def _clamp_int(value: float, bounds: tuple[int, int], invalid: int = 0) -> int:
     return round(min(max(value, float(bounds[0])), float(bounds[1])))
 
 
-def _euler(q_wxyz: tuple[float, float, float, float]) -> tuple[float, float, float]:
-    """Roll, pitch, yaw (ZYX) of a body-to-NED quaternion; pitch is clamped at +-90 deg (asin domain)."""
-    w, x, y, z = q_wxyz
-    norm = math.sqrt(w * w + x * x + y * y + z * z)
-    if not norm > 0.0 or not math.isfinite(norm):
-        return math.nan, math.nan, math.nan
-    w, x, y, z = w / norm, x / norm, y / norm, z / norm
-    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
-    pitch = math.asin(min(1.0, max(-1.0, 2.0 * (w * y - z * x))))
-    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-    return roll, pitch, yaw
-
-
 def _heading_deg(q_wxyz: tuple[float, float, float, float]) -> float:
-    return math.degrees(_euler(q_wxyz)[2]) % 360.0
+    return math.degrees(euler_rad_from_quat(q_wxyz)[2]) % 360.0
 
 
 def _enum_name(enum: str, value: int) -> str:
@@ -443,7 +431,7 @@ class GroundLink:
         )
 
     def _attitude(self, t: Telemetry) -> MavMessage:
-        roll, pitch, yaw = _euler(t.q_wxyz)
+        roll, pitch, yaw = euler_rad_from_quat(t.q_wxyz)
         p_rate, q_rate, r_rate = t.omega_b_rad_s
         return mavlink.MAVLink_attitude_message(
             time_boot_ms=t.time_boot_ms & _UINT32_MASK,
