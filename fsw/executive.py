@@ -342,7 +342,7 @@ class Executive:
     def _transmit(self) -> None:
         t0 = time.perf_counter()
         self._params_changed()
-        self.ground.service(self.fsw.t_s, self.telemetry())
+        self.ground.service(self.fsw.t_s, self.telemetry)
         elapsed = time.perf_counter() - t0
         s = self.stats.tasks["transmit"]
         s.runs += 1

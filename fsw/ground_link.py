@@ -268,6 +268,7 @@ class GroundLink:
         self._last_service_s: float | None = None
         self._last_gcs_heartbeat_s: float | None = None
         self._telemetry: Telemetry | None = None
+        self._provider: Callable[[], Telemetry] = self._no_snapshot
         self._upload: _Upload | None = None
         # The last upload's sender, last seq and MISSION_ACK result: a GCS that lost our ACK resends its
         # last item, and gets the same ACK again instead of silence.
@@ -326,14 +327,27 @@ class GroundLink:
             return False
         return self._last_service_s - self._last_gcs_heartbeat_s <= p.GCS_HEARTBEAT_TIMEOUT_S
 
-    def service(self, now_s: float, telemetry: Telemetry, max_messages: int = 50) -> None:
-        """Answer what came in, send the telemetry that is due, and retry a stalled mission upload."""
+    def service(self, now_s: float, telemetry: Telemetry | Callable[[], Telemetry], max_messages: int = 50) -> None:
+        """Answer what came in, send the telemetry that is due, and retry a stalled mission upload.
+
+        `telemetry` may be a snapshot or a function that builds one: it is then built only when some
+        message needs it, at most once per call (most 100 Hz cycles send nothing)."""
         self._now_s = now_s
         self._last_service_s = now_s
-        self._telemetry = telemetry  # answers to REQUEST_MESSAGE come from this very snapshot
+        self._provider = telemetry if callable(telemetry) else (lambda: telemetry)
+        self._telemetry = None  # answers to REQUEST_MESSAGE come from this very snapshot
         self._drain(max_messages)
-        self._send_due(now_s, telemetry)
+        self._send_due(now_s)
         self._retry_upload(now_s)
+
+    @staticmethod
+    def _no_snapshot() -> Telemetry:
+        raise RuntimeError("telemetry asked for outside service()")
+
+    def _snapshot(self) -> Telemetry:
+        if self._telemetry is None:
+            self._telemetry = self._provider()
+        return self._telemetry
 
     def announce_mode(self, mode: FlightMode, text: str) -> None:
         """A mode transition: STATUSTEXT and CURRENT_MODE at once, not at the next stream slot."""
@@ -387,13 +401,13 @@ class GroundLink:
             return  # for someone else: their answer, not ours
         handler(message)
 
-    def _send_due(self, now_s: float, telemetry: Telemetry) -> None:
+    def _send_due(self, now_s: float) -> None:
         for name, stream in self._streams.items():
             if stream.interval_s is None:
                 continue
             if stream.next_due_s is not None and now_s + _DUE_TOLERANCE_S < stream.next_due_s:
                 continue
-            for message in self._builders[name](telemetry):
+            for message in self._builders[name](self._snapshot()):
                 self._send(message)
             # Keep the cadence (no drift from the call period), but never try to catch up on a gap.
             due = (now_s if stream.next_due_s is None else stream.next_due_s) + stream.interval_s
@@ -660,9 +674,9 @@ class GroundLink:
             self._after_ack.append(mavlink.MAVLink_message_interval_message(message_id=wanted, interval_us=interval_us))
             return CommandResult(mavlink.MAV_RESULT_ACCEPTED)
         name = self._stream_by_id.get(message_id) if message_id is not None else None
-        if name is None or self._telemetry is None:
+        if name is None:
             return CommandResult(mavlink.MAV_RESULT_DENIED, f"message {c.params[0]:g} not available")
-        self._after_ack.extend(self._builders[name](self._telemetry))
+        self._after_ack.extend(self._builders[name](self._snapshot()))
         return CommandResult(mavlink.MAV_RESULT_ACCEPTED)
 
     # --- parameters -----------------------------------------------------------------------------------------
