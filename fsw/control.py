@@ -17,6 +17,11 @@ import numpy as np
 from booster.frames import Quat, Vec3, rotation_matrix
 
 
+def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b for 3-vectors: numpy's general np.cross costs tens of microseconds a call."""
+    return np.array((a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]))
+
+
 def _finite(values: np.ndarray) -> bool:
     return bool(np.all(np.isfinite(values)))
 
@@ -96,7 +101,7 @@ class DisturbanceObserver:
             return self.estimate
         if self._last_omega is not None:
             inertia = np.array(inertia_kg_m2)
-            felt = inertia * (omega - self._last_omega) / dt + np.cross(omega, inertia * omega)
+            felt = inertia * (omega - self._last_omega) / dt + cross3(omega, inertia * omega)
             alpha = dt / (self.tau_s + dt)
             self.estimate = self.estimate + alpha * (felt - self._last_applied - self.estimate)
         self._last_omega = omega.copy()
@@ -164,7 +169,7 @@ class AttitudeController:
         alpha = g.kr_per_s * rate_err + g.ki_per_s2 * self._integral
         alpha[0] = -g.roll_kd_per_s * float(omega_b_rad_s[0])
         inertia = np.array(inertia_kg_m2)
-        moment = inertia * alpha + np.cross(omega_b_rad_s, inertia * omega_b_rad_s)
+        moment = inertia * alpha + cross3(omega_b_rad_s, inertia * omega_b_rad_s)
         return AttitudeOutput(
             (float(moment[0]), float(moment[1]), float(moment[2])),
             angle,

@@ -46,7 +46,8 @@ class NavState:
 
     @property
     def speed_m_s(self) -> float:
-        return float(np.linalg.norm(self.vel_ned_m_s))
+        v = self.vel_ned_m_s
+        return math.sqrt(float(v @ v))
 
     def feet_height_m(self) -> float:
         """Height of the base above the deck, the stage taken as upright (what matters near the deck)."""
@@ -97,7 +98,8 @@ def predict_impact(model: VehicleModel, nav: NavState, fins_out: bool, dt_s: flo
 
     def accel(p_: np.ndarray, v_: np.ndarray) -> np.ndarray:
         alt = -float(p_[2])
-        drag = -k * air_density_kg_m3(alt) * float(np.linalg.norm(v_)) * v_
+        speed = math.sqrt(float(v_ @ v_))
+        drag = -k * air_density_kg_m3(alt) * speed * v_
         return drag + np.array([0.0, 0.0, model.gravity_m_s2(alt)])
 
     for step in range(4000):
