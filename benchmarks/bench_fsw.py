@@ -93,13 +93,14 @@ def main() -> None:
             )  # fmt: skip
             print(" ".join(f"{c:>8}" for c in cells))
         landed = sum(1 for r in runs if r.verdict["outcome"] == "landed")
-        rtf = statistics.median(float(r.verdict.get("mission_time_s", 0.0)) / r.wall_s for r in runs)
-        print(
-            f"landed {landed} of {len(runs)} (target: all); real-time factor median {rtf:.1f}x (target >= 20x); "
-            f"FSW cycle p99 worst {max(r.loop['exec_time_p99_ms'] for r in runs):.3f} ms (target < 2 ms); "
-            f"allocation QP p99 worst {max(r.loop['alloc_solve_p99_ms'] for r in runs):.3f} ms (target < 0.3 ms); "
-            f"FSW peak RSS {max(r.fsw['peak_rss_mb'] for r in runs):.0f} MB (target < 200 MB)"
-        )
+        if runs:
+            rtf = statistics.median(float(r.verdict.get("mission_time_s", 0.0)) / r.wall_s for r in runs)
+            print(
+                f"landed {landed} of {len(runs)} (target: all); real-time factor median {rtf:.1f}x (target >= 20x); "
+                f"FSW cycle p99 worst {max(r.loop['exec_time_p99_ms'] for r in runs):.3f} ms (target < 2 ms); "
+                f"allocation QP p99 worst {max(r.loop['alloc_solve_p99_ms'] for r in runs):.3f} ms (target < 0.3 ms); "
+                f"FSW peak RSS {max(r.fsw['peak_rss_mb'] for r in runs):.0f} MB (target < 200 MB)"
+            )
 
         print(f"\n== real time at 100 Hz beside the plant, {args.realtime_s:g} s of terminal_descent ==")
         limit = ("--set", f"simulation.time_limit_s={args.realtime_s}")

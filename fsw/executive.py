@@ -34,6 +34,7 @@ from fsw.params import ParamStore
 from fsw.sequencer import MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED
 
 log = logging.getLogger("booster.fsw")
+SPIN_S = 0.0015  # the end of each real-time period is waited for by spinning, not sleeping
 
 
 @dataclass(frozen=True, slots=True)
@@ -398,8 +399,8 @@ class Executive:
         exec_s = self._cycle()
         self.stats.cycles += 1
         self.stats.exec_s.append(exec_s)
-        if exec_s > self.fsw.frame_dt_s:
-            self.stats.deadline_misses += 1
+        if lockstep and exec_s > self.fsw.frame_dt_s:
+            self.stats.deadline_misses += 1  # in real time the loop itself counts a late period, once
         self._answer(lockstep)
         if self.fsw.separated and self._frame is not None:
             self.nav_log.append(self.fsw, self._frame.time_usec, exec_s)
@@ -472,7 +473,16 @@ class Executive:
                 self.stats.deadline_misses += 1
                 next_deadline = self.clock()  # do not try to catch up with a burst of late cycles
             else:
-                self.sleep(max(0.0, next_deadline - self.clock()))
+                self._wait_until(next_deadline)
+
+    def _wait_until(self, deadline: float) -> None:
+        """Sleep to just short of an absolute deadline, then spin: the OS wakes a sleeper late by up to a
+        millisecond or so, which is the whole jitter budget."""
+        remaining = deadline - self.clock()
+        if remaining > SPIN_S:
+            self.sleep(remaining - SPIN_S)
+        while self.clock() < deadline:
+            pass
 
     def _linger(self) -> str:
         # The run is over; the touchdown is recorded, the vehicle safed: say so, then let the GCS hear it.
