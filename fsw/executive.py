@@ -15,6 +15,7 @@ import json
 import logging
 import math
 import resource
+import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -24,14 +25,13 @@ import numpy as np
 
 from booster import protocol as p
 from booster.frames import geodetic_to_ned, ned_to_geodetic
-from booster.link import MavEndpoint, MavMessage, mavlink
+from booster.link import MavEndpoint, MavMessage, UdpTransport, mavlink
 from booster.mission import Mission
 from booster.protocol import FlightMode
 from fsw.flight_software import FlightSoftware
 from fsw.ground_link import CommandResult, GroundLink, Telemetry
 from fsw.hil_io import HilDecoder, SensorFrame, TruthSample, actuator_message
 from fsw.params import ParamStore
-from fsw.sequencer import MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED
 
 log = logging.getLogger("booster.fsw")
 SPIN_S = 0.0015  # the end of each real-time period is waited for by spinning, not sleeping
@@ -553,9 +553,6 @@ def serve(
     speed: float,
 ) -> int:
     """Run the FSW against a plant and a ground station over UDP; 0 when the run ended in a landing."""
-    import sys
-
-    from booster.link import UdpTransport
 
     logging.basicConfig(level=logging.INFO, format="%(asctime)s fsw %(levelname)s %(message)s", stream=sys.stderr)
     params = ParamStore(mission.fsw.parameters)
@@ -580,6 +577,3 @@ def serve(
         log.info("%s: %s; %d cycles", mission.name, ended, executive.stats.cycles)
     landed = fsw.plant_touchdown and ended.startswith(f"{p.PLANT_TOUCHDOWN_PREFIX} landed")
     return 0 if landed else 1
-
-
-__all__ = ["MAV_RESULT_ACCEPTED", "MAV_RESULT_DENIED", "Executive", "ExecutiveTiming", "serve"]

@@ -35,12 +35,14 @@ class ActuatorCommand:
             else (0.0,) * 6
         )
         f = (0.0, 0.0, 0.0, 0.0) if ideal_wrench else tuple(controls[c] * scaling.fin_max_rad for c in FIN_CHANNELS)
+        g1z, g1y, g2z, g2y = (0.0, 0.0, 0.0, 0.0) if ideal_wrench else (controls[c] for c in COLD_GAS_CHANNELS)
+        gas = (g1z, g1y, g2z, g2y)
         return ActuatorCommand(
             throttle=0.0 if ideal_wrench else controls[Channel.THROTTLE],
             gimbal_pitch_rad=0.0 if ideal_wrench else controls[Channel.GIMBAL_PITCH] * scaling.gimbal_max_rad,
             gimbal_yaw_rad=0.0 if ideal_wrench else controls[Channel.GIMBAL_YAW] * scaling.gimbal_max_rad,
             fins_rad=(f[0], f[1], f[2], f[3]),
-            cold_gas=(0.0, 0.0, 0.0, 0.0) if ideal_wrench else tuple(controls[c] for c in COLD_GAS_CHANNELS),  # type: ignore[arg-type]
+            cold_gas=gas,
             engines=round(controls[Channel.ENGINES]),
             fins_deploy=controls[Channel.FINS_DEPLOY] > SWITCH_ON,
             legs_deploy=controls[Channel.LEGS_DEPLOY] > SWITCH_ON,

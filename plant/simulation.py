@@ -18,6 +18,7 @@ from booster.protocol import ChannelScaling
 from plant import dynamics as dx
 from plant.actuators import IDLE_COMMAND, ActuatorCommand, ActuatorModel, ActuatorState
 from plant.dynamics import Loads, RigidBodyModel, StepInputs, rk4_step
+from plant.initial_state import initial_state
 from plant.sensors import SensorFrame, SensorSuite, SensorTruth
 from plant.touchdown import Touchdown, classify, lowest_point_alt_m
 from plant.wind import DiscreteGust, DrydenTurbulence, SteadyWind, WindProfilePoint, gust_velocity_ned_m_s
@@ -58,8 +59,6 @@ def channel_scaling(mission: Mission) -> ChannelScaling:
 
 class Plant:
     def __init__(self, mission: Mission, seed: int) -> None:
-        from plant.initial_state import initial_state
-
         self.mission = mission
         self.scaling = channel_scaling(mission)
         self.ideal_wrench = mission.vehicle.actuators == "ideal_wrench"
