@@ -8,7 +8,9 @@ plant (deadline misses, jitter). Prints; never fails on a time.
 from __future__ import annotations
 
 import argparse
+import csv
 import json
+import math
 import statistics
 import subprocess
 import sys
@@ -18,7 +20,36 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 REPO = Path(__file__).resolve().parents[1]
+
+
+def estimator_errors(out: Path) -> tuple[float, float, float, float]:
+    """(position m, velocity m/s, attitude deg) maxima and the mean position+velocity NEES, from the FSW's
+    nav.csv against the plant's truth.csv, joined on the frame's time_usec."""
+    with (out / "fsw" / "nav.csv").open() as handle:
+        nav = {int(r["time_usec"]): r for r in csv.DictReader(handle)}
+    with (out / "plant" / "truth.csv").open() as handle:
+        truth = {int(r["time_usec"]): r for r in csv.DictReader(handle)}
+    pos = vel = att = 0.0
+    nees = []
+    for key, row in nav.items():
+        t = truth.get(key)
+        if t is None:
+            continue
+        dp = np.array([float(row[f"est_{a}_m"]) - float(t[f"pos_{a}_m"]) for a in "ned"])
+        dv = np.array([float(row[f"est_v{a}_m_s"]) - float(t[f"vel_{a}_m_s"]) for a in "ned"])
+        q_est = np.array([float(row[f"est_q{c}"]) for c in "wxyz"])
+        q_true = np.array([float(t[f"q_{c}"]) for c in "wxyz"])
+        sigma = np.array(
+            [float(row[c]) for c in ("sig_n_m", "sig_e_m", "sig_d_m", "sig_vn_m_s", "sig_ve_m_s", "sig_vd_m_s")]
+        )
+        pos = max(pos, float(np.linalg.norm(dp)))
+        vel = max(vel, float(np.linalg.norm(dv)))
+        att = max(att, 2.0 * math.degrees(math.acos(min(1.0, abs(float(q_est @ q_true))))))
+        nees.append(float(np.sum((np.concatenate((dp, dv)) / sigma) ** 2)))
+    return pos, vel, att, float(np.mean(nees)) if nees else math.nan
 
 
 @dataclass(frozen=True)
@@ -26,6 +57,7 @@ class Run:
     wall_s: float
     verdict: dict[str, Any]
     fsw: dict[str, Any]
+    nav_errors: tuple[float, float, float, float]  # position m, velocity m/s, attitude deg maxima; mean NEES
 
     @property
     def touchdown(self) -> dict[str, float]:
@@ -63,7 +95,7 @@ def fly(mission: Path, seed: int, out: Path, realtime: bool = False, extra: tupl
     fsw.wait(60)
     verdict = json.loads((out / "plant" / "touchdown.json").read_text())
     summary = json.loads((out / "fsw" / "fsw.json").read_text())
-    return Run(wall, verdict, summary)
+    return Run(wall, verdict, summary, estimator_errors(out))
 
 
 def main() -> None:
@@ -76,7 +108,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         print(f"== lockstep over UDP, {args.mission.name}, {args.seeds} seeds (plant and FSW as processes) ==")
         header = ("seed", "outcome", "t_s", "wall_s", "RTF", "vz", "vh", "tilt", "miss_m", "prop_kg", "exec_p50",
-                  "exec_p99", "qp_p99", "rss_MB")  # fmt: skip
+                  "exec_p99", "qp_p99", "rss_MB", "nav_pos", "nav_vel", "nav_att", "NEES")  # fmt: skip
         print(" ".join(f"{h:>8}" for h in header))
         runs = []
         for seed in range(1, args.seeds + 1):
@@ -90,6 +122,7 @@ def main() -> None:
                 f"{td.get('tilt_deg', nan):.1f}", f"{td.get('miss_distance_m', nan):.1f}",
                 f"{td.get('propellant_remaining_kg', nan):.0f}", f"{loop['exec_time_p50_ms']:.3f}",
                 f"{loop['exec_time_p99_ms']:.3f}", f"{loop['alloc_solve_p99_ms']:.3f}", f"{run.fsw['peak_rss_mb']:.1f}",
+                *(f"{v:.2f}" for v in run.nav_errors),
             )  # fmt: skip
             print(" ".join(f"{c:>8}" for c in cells))
         landed = sum(1 for r in runs if r.verdict["outcome"] == "landed")
