@@ -17,6 +17,7 @@ import math
 import resource
 import sys
 import time
+from array import array
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -57,16 +58,16 @@ class TaskStats:
 class LoopStats:
     cycles: int = 0
     deadline_misses: int = 0
-    exec_s: list[float] = field(default_factory=list)
-    jitter_s: list[float] = field(default_factory=list)
-    alloc_s: list[float] = field(default_factory=list)
+    exec_s: array[float] = field(default_factory=lambda: array("d"))
+    jitter_s: array[float] = field(default_factory=lambda: array("d"))
+    alloc_s: array[float] = field(default_factory=lambda: array("d"))
     tasks: dict[str, TaskStats] = field(default_factory=dict)
     duplicate_frames: int = 0
     hil_malformed: int = 0
     gcs_malformed: int = 0
 
     def summary(self, rate_hz: float) -> dict[str, object]:
-        def pct(values: list[float], q: float) -> float:
+        def pct(values: array[float], q: float) -> float:
             return float(np.percentile(values, q)) * 1e3 if values else 0.0
 
         return {
@@ -168,25 +169,35 @@ class NavLog:
         "exec_ms",
     )
 
+    ROW = 23  # values kept per cycle: the columns without the 7 truth ones
+    TRUTH = 7
+
     def __init__(self) -> None:
-        self.rows: list[tuple[float, ...]] = []
-        self.truth: dict[int, TruthSample] = {}  # HIL truth closes its frame after the cycle: joined on write
+        # Flat arrays of doubles, not tuples of float objects: a 600 s flight is 60k rows, ~10 MB this way.
+        self._rows = array("d")
+        self._truth = array("d")
+        self._truth_at: dict[int, int] = {}  # HIL truth closes its frame after the cycle: joined on write
 
     def append(self, fsw: FlightSoftware, time_usec: int, exec_s: float) -> None:
         ekf = fsw.ekf
         sig = np.sqrt(np.maximum(np.diag(ekf.P)[:9], 0.0))
-        self.rows.append((time_usec, fsw.t_s, int(fsw.sequencer.mode), *ekf.p, *ekf.v, *ekf.q, *sig, exec_s * 1e3))
+        self._rows.extend((time_usec, fsw.t_s, int(fsw.sequencer.mode), *ekf.p, *ekf.v, *ekf.q, *sig, exec_s * 1e3))
+
+    def add_truth(self, truth: TruthSample) -> None:
+        self._truth_at[truth.time_usec] = len(self._truth) // self.TRUTH
+        self._truth.extend((*truth.pos_ned_m, *truth.q_wxyz))
 
     def write(self, path: Path) -> None:
-        missing = (math.nan,) * 7
+        missing = (math.nan,) * self.TRUTH
         with path.open("w", newline="", encoding="utf-8") as handle:
             writer = csv.writer(handle)
             writer.writerow(self.COLUMNS)
-            for row in self.rows:
-                t = self.truth.get(int(row[0]))
-                truth = (*t.pos_ned_m, *t.q_wxyz) if t is not None else missing
-                full = (*row[:-1], *truth, row[-1])
-                writer.writerow(f"{v:.9g}" if isinstance(v, float) else v for v in full)
+            for start in range(0, len(self._rows), self.ROW):
+                row = self._rows[start : start + self.ROW]
+                at = self._truth_at.get(int(row[0]))
+                truth = missing if at is None else tuple(self._truth[at * self.TRUTH : (at + 1) * self.TRUTH])
+                head = (int(row[0]), f"{row[1]:.9g}", int(row[2]), *(f"{v:.9g}" for v in row[3:-1]))
+                writer.writerow((*head, *(f"{v:.9g}" for v in truth), f"{row[-1]:.9g}"))
 
 
 @dataclass(frozen=True, slots=True)
@@ -371,7 +382,7 @@ class Executive:
         elif kind == "HIL_STATE_QUATERNION":
             if self.fsw.separated:
                 truth = self.decoder.truth(message)
-                self.nav_log.truth[truth.time_usec] = truth
+                self.nav_log.add_truth(truth)
         elif kind == "STATUSTEXT":
             text = message.text if isinstance(message.text, str) else message.text.decode("ascii", "replace")
             if text.startswith(p.PLANT_TOUCHDOWN_PREFIX):
