@@ -95,6 +95,18 @@ class LoopStats:
         }
 
 
+def peak_rss_mb() -> float:
+    """This process's own peak resident memory. VmHWM, because ru_maxrss survives exec: a process started by a
+    big parent reports the parent's peak."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
 class Commands:
     """The ground link's view of the FSW: every command answered, none ignored."""
 
@@ -539,7 +551,7 @@ class Executive:
                 "bad_frames": self.fsw.ekf.stats.bad_frames,
             },
             "allocator_failures": self.fsw.qp.failures,
-            "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+            "peak_rss_mb": peak_rss_mb(),
             "controller_rejected_inputs": self.fsw.attitude.rejected,
             "gcs": {
                 "messages_sent": self.ground.stats.messages_sent,
