@@ -103,6 +103,7 @@ def main() -> None:
     parser.add_argument("--mission", type=Path, default=REPO / "missions" / "f9_downrange.yaml")
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--realtime-s", type=float, default=20.0, help="length of the real-time run")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="mission override")
     args = parser.parse_args()
     nan = float("nan")
     with tempfile.TemporaryDirectory() as tmp:
@@ -112,7 +113,8 @@ def main() -> None:
         print(" ".join(f"{h:>8}" for h in header))
         runs = []
         for seed in range(1, args.seeds + 1):
-            run = fly(args.mission, seed, Path(tmp) / f"s{seed}")
+            overrides = tuple(item for value in args.set for item in ("--set", value))
+            run = fly(args.mission, seed, Path(tmp) / f"s{seed}", extra=overrides)
             runs.append(run)
             td, loop = run.touchdown, run.loop
             t = float(run.verdict.get("mission_time_s", 0.0))
