@@ -8,9 +8,7 @@ plant (deadline misses, jitter). Prints; never fails on a time.
 from __future__ import annotations
 
 import argparse
-import csv
 import json
-import math
 import statistics
 import subprocess
 import sys
@@ -20,36 +18,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))  # run as a script from anywhere
 
-
-def estimator_errors(out: Path) -> tuple[float, float, float, float]:
-    """(position m, velocity m/s, attitude deg) maxima and the mean position+velocity NEES, from the FSW's
-    nav.csv against the plant's truth.csv, joined on the frame's time_usec."""
-    with (out / "fsw" / "nav.csv").open() as handle:
-        nav = {int(r["time_usec"]): r for r in csv.DictReader(handle)}
-    with (out / "plant" / "truth.csv").open() as handle:
-        truth = {int(r["time_usec"]): r for r in csv.DictReader(handle)}
-    pos = vel = att = 0.0
-    nees = []
-    for key, row in nav.items():
-        t = truth.get(key)
-        if t is None:
-            continue
-        dp = np.array([float(row[f"est_{a}_m"]) - float(t[f"pos_{a}_m"]) for a in "ned"])
-        dv = np.array([float(row[f"est_v{a}_m_s"]) - float(t[f"vel_{a}_m_s"]) for a in "ned"])
-        q_est = np.array([float(row[f"est_q{c}"]) for c in "wxyz"])
-        q_true = np.array([float(t[f"q_{c}"]) for c in "wxyz"])
-        sigma = np.array(
-            [float(row[c]) for c in ("sig_n_m", "sig_e_m", "sig_d_m", "sig_vn_m_s", "sig_ve_m_s", "sig_vd_m_s")]
-        )
-        pos = max(pos, float(np.linalg.norm(dp)))
-        vel = max(vel, float(np.linalg.norm(dv)))
-        att = max(att, 2.0 * math.degrees(math.acos(min(1.0, abs(float(q_est @ q_true))))))
-        nees.append(float(np.sum((np.concatenate((dp, dv)) / sigma) ** 2)))
-    return pos, vel, att, float(np.mean(nees)) if nees else math.nan
+from groundstation.nav_check import NavErrors, nav_errors  # noqa: E402
 
 
 @dataclass(frozen=True)
@@ -57,7 +29,7 @@ class Run:
     wall_s: float
     verdict: dict[str, Any]
     fsw: dict[str, Any]
-    nav_errors: tuple[float, float, float, float]  # position m, velocity m/s, attitude deg maxima; mean NEES
+    nav: NavErrors
 
     @property
     def touchdown(self) -> dict[str, float]:
@@ -95,7 +67,7 @@ def fly(mission: Path, seed: int, out: Path, realtime: bool = False, extra: tupl
     fsw.wait(60)
     verdict = json.loads((out / "plant" / "touchdown.json").read_text())
     summary = json.loads((out / "fsw" / "fsw.json").read_text())
-    return Run(wall, verdict, summary, estimator_errors(out))
+    return Run(wall, verdict, summary, nav_errors(out / "fsw" / "nav.csv", out / "plant" / "truth.csv"))
 
 
 def main() -> None:
@@ -124,7 +96,8 @@ def main() -> None:
                 f"{td.get('tilt_deg', nan):.1f}", f"{td.get('miss_distance_m', nan):.1f}",
                 f"{td.get('propellant_remaining_kg', nan):.0f}", f"{loop['exec_time_p50_ms']:.3f}",
                 f"{loop['exec_time_p99_ms']:.3f}", f"{loop['alloc_solve_p99_ms']:.3f}", f"{run.fsw['peak_rss_mb']:.1f}",
-                *(f"{v:.2f}" for v in run.nav_errors),
+                f"{run.nav.position_max_m:.2f}", f"{run.nav.velocity_max_m_s:.2f}",
+                f"{run.nav.attitude_max_deg:.2f}", f"{run.nav.nees_mean:.2f}",
             )  # fmt: skip
             print(" ".join(f"{c:>8}" for c in cells))
         landed = sum(1 for r in runs if r.verdict["outcome"] == "landed")
