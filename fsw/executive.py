@@ -259,6 +259,7 @@ class Executive:
             Task("read_sensors", 1, 0.1, self._task_read_sensors),
             Task("estimate", 1, 0.8, fsw.task_estimate),
             Task("predict", 50, 10.0, fsw.task_predict),
+            Task("plan", 10, 5.0, fsw.task_plan),
             Task("sequence", 1, 0.1, fsw.task_sequence),
             Task("guide", 1, 0.2, fsw.task_guide),
             Task("control_allocate", 1, 0.8, fsw.task_control_and_allocate),
@@ -551,6 +552,7 @@ class Executive:
                 "bad_frames": self.fsw.ekf.stats.bad_frames,
             },
             "allocator_failures": self.fsw.qp.failures,
+            "landing_plan": self._plan_summary(),
             "peak_rss_mb": peak_rss_mb(),
             "controller_rejected_inputs": self.fsw.attitude.rejected,
             "gcs": {
@@ -558,6 +560,16 @@ class Executive:
                 "commands": self.ground.stats.commands,
                 "acks": self.ground.stats.acks,
             },
+        }
+
+    def _plan_summary(self) -> dict[str, float | int]:
+        g = self.fsw.guidance
+        times = np.asarray(g.plan_solve_times_s) * 1e3
+        return {
+            "solves": g.plan_solves,
+            "failures": g.planner.failures,
+            "solve_p50_ms": float(np.percentile(times, 50)) if times.size else 0.0,
+            "solve_p99_ms": float(np.percentile(times, 99)) if times.size else 0.0,
         }
 
     def write_outputs(self, out_dir: Path, ended: str) -> None:

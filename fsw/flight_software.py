@@ -112,6 +112,7 @@ class FlightSoftware:
         self.observer.tau_s = self.params["ATT_DOB_TAU_S"]
         self.qp.w_effort = self.params["ALLOC_W_EFFORT"]
         self.qp.w_rate = self.params["ALLOC_W_RATE"]
+        self.guidance.params_changed()
 
     # --- inputs -------------------------------------------------------------------------------------------
     def on_imu(self, imu: ImuReading, pressure_alt_m: float | None) -> None:
@@ -225,6 +226,13 @@ class FlightSoftware:
         if nav is not None and self.sequencer.mode in (FlightMode.ENTRY_BURN, FlightMode.AERO_DESCENT):
             self.guidance.update_impact(nav, fins_out=True)
 
+    def task_plan(self) -> None:
+        nav = self._nav
+        if nav is not None and self.sequencer.mode == FlightMode.LANDING_BURN:
+            on = self._engine_on_since_s
+            unlit = self.model.ignition_delay_s - (self.t_s - on) if on is not None else self.model.ignition_delay_s
+            self.guidance.plan_landing(nav, max(unlit, 0.0))
+
     def task_sequence(self) -> None:
         nav, seq, p = self._nav, self.sequencer, self.params
         if nav is None:
@@ -275,7 +283,8 @@ class FlightSoftware:
         elif mode == FlightMode.AERO_DESCENT:
             out = g.aero_descent(nav, self.frame_dt_s)
         elif mode == FlightMode.LANDING_BURN:
-            out = g.landing_burn(nav, legs_due(nav, self.params), self.frame_dt_s)
+            thrust = self._thrust_lit_n()
+            out = g.landing_burn(nav, legs_due(nav, self.params), self.frame_dt_s, thrust, self._thrust_dir_ned(nav))
         else:
             out = g.safe(nav)  # LANDED, SAFED, ABORT: engines cut, surfaces neutral
         self.out.guidance = out
@@ -291,9 +300,8 @@ class FlightSoftware:
         qbar = 0.5 * rho * speed * speed
         self.out.dynamic_pressure_pa = qbar
         self.out.mach = speed / speed_of_sound_m_s(nav.alt_m)
-        lit = self._engine_on_since_s is not None and self.t_s - self._engine_on_since_s >= self.model.ignition_delay_s
         return FlightCondition(
-            thrust_n=self.thrust_cmd_n if lit else 0.0,
+            thrust_n=self._thrust_lit_n(),
             dynamic_pressure_pa=qbar,
             mach=self.out.mach,
             flow_sign=1.0 if u_body >= 0.0 else -1.0,
@@ -301,6 +309,19 @@ class FlightSoftware:
             fins_deployed=self._fins_out(),
             cold_gas=out.cold_gas,
         )
+
+    def _thrust_dir_ned(self, nav: NavState) -> np.ndarray:
+        """The thrust's direction as commanded: the body axis turned by the gimbal (the plant's eq. 19)."""
+        pitch = float(self.u[GIMBAL][0]) * self.model.gimbal_max_rad
+        yaw = float(self.u[GIMBAL][1]) * self.model.gimbal_max_rad
+        body = np.array((math.cos(pitch) * math.cos(yaw), -math.cos(pitch) * math.sin(yaw), math.sin(pitch)))
+        return np.array(rotation_matrix(nav.q_wxyz)) @ body
+
+    def _thrust_lit_n(self) -> float:
+        """The thrust the FSW believes is acting: the command, once the ignition delay has passed."""
+        on = self._engine_on_since_s
+        lit = on is not None and self.t_s - on >= self.model.ignition_delay_s
+        return self.thrust_cmd_n if lit else 0.0
 
     def task_control_and_allocate(self) -> None:
         nav, out = self._nav, self.out.guidance

@@ -7,7 +7,8 @@
 - Landing burn: ignition when the stopping distance at the reference deceleration (with margin and the
   ignition delay) reaches the height of the feet; then a speed-against-height profile v(h)^2 = v_td^2 + 2 a h
   that a stage which cannot hover can follow (its deceleration stays between the throttle floor and full
-  thrust), and horizontal position and velocity feedback through the tilt of the thrust, limited near the deck.
+  thrust). Horizontally, the lean of the thrust follows a plan re-solved by OSQP over the time left
+  (fsw/landing_planner.py); a position and velocity feedback law stands in when there is no plan.
 """
 
 from __future__ import annotations
@@ -17,14 +18,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from booster.frames import Vec3
+from booster.frames import Vec3, rotation_matrix
+from fsw.landing_planner import DescentReference, LateralPlan, LateralPlanner, PlannerWeights
 from fsw.params import ParamStore
-from fsw.vehicle_model import VehicleModel, air_density_kg_m3
+from fsw.vehicle_model import VehicleModel, air_density_kg_m3, speed_of_sound_m_s
 
 LIFT_JOIN_DEG = 15.0  # the vehicle's lift ramp below eq. 20's range (the plant reads the file the same way)
 LANDING_THRUST_MARGIN = 0.8  # of one engine's full-thrust deceleration, kept for the feedback
 LATERAL_GAIN_SOFT = 8.0  # m/s^2 per rad: below this net lateral gain the landing burn hardly leans
 FIN_AXIAL_COEFFICIENT = 0.2  # eq. 28: pressure + interference drag of one fin, the skin friction aside
+PLAN_PROFILE_POINTS = 65  # heights at which the time along the speed profile is integrated
+PLAN_MIN_TIME_TO_GO_S = 1.0  # below this the plan is not re-solved (its steps would shrink to nothing)
 
 
 @dataclass(frozen=True, slots=True)
@@ -140,6 +144,14 @@ class Guidance:
         self._normal_area_per_rad_m2 = (
             (aero.cl0 + aero.cl_alpha_per_rad * join) / join + aero.cd0
         ) * aero.reference_area_m2
+        # Across the flow (lift alone: the drag of a near-axial flow acts along it, not sideways).
+        self._lift_area_per_rad_m2 = (aero.cl0 + aero.cl_alpha_per_rad * join) / join * aero.reference_area_m2
+        self.planner = LateralPlanner(int(params["GDN_PLAN_N"]), self._planner_weights())
+        self.plan: LateralPlan | None = None
+        self.plan_solves = 0
+        self.plan_solve_times_s: list[float] = []
+        self._lateral_disturbance = np.zeros(2)
+        self._lean_accel = np.zeros(2)  # the horizontal thrust specific force commanded last
 
     def update_impact(self, nav: NavState, fins_out: bool) -> np.ndarray:
         impact = predict_impact(self.model, nav, fins_out)
@@ -197,6 +209,31 @@ class Guidance:
     def reset_steering(self) -> None:
         self._tilt = np.zeros(2)
         self._last_axis = None
+        self.plan = None
+        self._lateral_disturbance = np.zeros(2)
+        self._lean_accel = np.zeros(2)
+
+    def _planner_weights(self) -> PlannerWeights:
+        p = self.params
+        return PlannerWeights(
+            accel=1.0,
+            untrusted=p["GDN_PLAN_WUNTR"],
+            trusted=p["GDN_PLAN_CMIN"],
+            accel_change=p["GDN_PLAN_WJERK"],
+            position=p["GDN_PLAN_WPOS"],
+            terminal_position=p["GDN_PLAN_WTPOS"],
+            terminal_velocity=p["GDN_PLAN_WTVEL"],
+            terminal_lean=p["GDN_PLAN_WTLEAN"],
+            settle_s=p["GDN_PLAN_SETTLE"],
+            glide_slack=1000.0,
+        )
+
+    def params_changed(self) -> None:
+        if int(self.params["GDN_PLAN_N"]) != self.planner.steps:
+            self.planner = LateralPlanner(int(self.params["GDN_PLAN_N"]), self._planner_weights())
+            self.plan = None
+        else:
+            self.planner.weights = self._planner_weights()
 
     def final_deceleration_m_s2(self, mass_kg: float) -> float:
         """The gentle last part of the profile: never below what the throttle floor gives (with margin), or
@@ -240,27 +277,185 @@ class Guidance:
         cd_area = self.model.axial_drag_area_m2 + 4.0 * FIN_AXIAL_COEFFICIENT * self.model.fin_area_m2
         return 0.5 * air_density_kg_m3(nav.alt_m) * nav.speed_m_s**2 * cd_area
 
-    def landing_burn(self, nav: NavState, legs: bool, dt_s: float) -> GuidanceOutput:
-        """Vertical: track the speed profile. Horizontal: position and velocity feedback, turned into a tilt of
-        the stage through the net lateral force per radian of tilt, thrust's share minus the body's normal
-        force. Early in the burn the air wins (the stage is pushed away from where its engine points), near
-        the deck the engine does; the sign of the gain says which way to lean."""
+    def tilt_limit_rad(self, height_m: float) -> float:
+        """The lean allowed shrinks with height, so the stage is upright and still before the legs touch."""
+        p = self.params
+        share = min(1.0, max(height_m, 0.0) / p["GDN_TILT_H_M"])
+        return math.radians(p["GDN_FINAL_TILT"] + (p["GDN_MAX_TILT"] - p["GDN_FINAL_TILT"]) * share)
+
+    def _vertical_specific_force_m_s2(self, height_m: float, speed_m_s: float, mass_kg: float) -> float:
+        """What the thrust must give vertically on the profile at this height: gravity plus the profile's
+        deceleration, less what the axial drag gives."""
+        alt = height_m + self.model.x_cm_m(mass_kg)
+        g = self.model.gravity_m_s2(alt)
+        cd_area = self.model.axial_drag_area_m2 + 4.0 * FIN_AXIAL_COEFFICIENT * self.model.fin_area_m2
+        drag = 0.5 * air_density_kg_m3(alt) * speed_m_s * speed_m_s * cd_area / mass_kg
+        return max(g + self.profile_deceleration_m_s2(height_m, mass_kg) - drag, 0.2 * g)
+
+    def _lean_effectiveness(
+        self, alt_m: float, speed_m_s: float, thrust_n: float, planned_thrust_n: float
+    ) -> tuple[float, float]:
+        """Net horizontal force per unit of the planned thrust's horizontal share, i.e. per radian of lean times
+        the planned thrust: the thrust acting, less the lift across the flow the lean causes (body and the
+        four fins, whose normal forces add up to twice one fin's in any direction), and the crossflow's
+        damping force per m/s of horizontal speed."""
+        rho = air_density_kg_m3(alt_m)
+        mach = speed_m_s / speed_of_sound_m_s(alt_m)
+        area = self._lift_area_per_rad_m2 + 2.0 * self.model.fin_area_m2 * self.model.fin_slope_per_rad(mach)
+        lift = 0.5 * rho * speed_m_s * speed_m_s * area
+        c = (thrust_n - lift) / planned_thrust_n if planned_thrust_n > 0.0 else 0.0
+        return c, lift / max(speed_m_s, 1.0)
+
+    def descent_reference(self, nav: NavState, unlit_s: float = 0.0) -> tuple[DescentReference, float]:
+        """The vertical plan from here down to the low gate along the speed profile, sampled at the planner's
+        steps, and the time to go. Heights at the nodes come from t(h) = int dh / v(h). For `unlit_s` more
+        seconds the engine is still starting: a lean then acts through the air alone."""
+        p, model, n = self.params, self.model, self.planner.steps
+        h0 = max(nav.feet_height_m(), 0.0)
+        mass = nav.mass_kg
+        gate = p["GDN_GATE_H_M"]
+        heights = np.linspace(gate, max(h0, gate), PLAN_PROFILE_POINTS)
+        slowness = np.array([1.0 / self.speed_profile_m_s(float(h), mass) for h in heights])
+        t_of_h = np.concatenate(([0.0], np.cumsum(0.5 * (slowness[1:] + slowness[:-1]) * np.diff(heights))))
+        t_go = max(float(t_of_h[-1]), PLAN_MIN_TIME_TO_GO_S)
+        dt = t_go / n
+        node_t_go = t_go - dt * np.arange(n + 1)
+        node_h = np.interp(node_t_go, t_of_h, heights)  # at the gate at the end of the horizon
+        c = np.empty(n)
+        damping = np.empty(n)
+        lean_max = np.empty(n)
+        lean_rate = np.empty(n)
+        axis_rate = math.radians(p["GDN_AXIS_RATE"])
+        m_k = mass
+        for k in range(n):
+            h = 0.5 * float(node_h[k] + node_h[k + 1])
+            speed = self.speed_profile_m_s(h, mass)
+            up = self._vertical_specific_force_m_s2(h, speed, m_k)
+            acting = 0.0 if (k + 0.5) * dt < unlit_s else up * m_k
+            c[k], damping[k] = self._lean_effectiveness(h + model.x_cm_m(m_k), speed, acting, up * m_k)
+            damping[k] /= m_k
+            lean_max[k] = math.tan(self.tilt_limit_rad(h)) * up
+            lean_rate[k] = axis_rate * up
+            m_k = max(model.dry_mass_kg, m_k - model.mdot_per_n * m_k * up * dt)  # the burn's mass flow
+        ref = DescentReference(
+            dt_s=dt,
+            height_m=node_h,
+            lean_effectiveness=c,
+            damping_per_s=damping,
+            lean_max_m_s2=lean_max,
+            lean_rate_m_s3=lean_rate,
+            glide_cot=1.0 / math.tan(math.radians(p["GDN_GLIDE_DEG"])),
+            glide_floor_m=p["GDN_GLIDE_FLOOR"],
+            lean_lag_s=p["GDN_PLAN_LAG_S"],
+        )
+        return ref, t_go
+
+    def plan_landing(self, nav: NavState, unlit_s: float = 0.0) -> LateralPlan | None:
+        """Re-solve the horizontal plan from the estimate (the guidance's slow task, in the landing burn)."""
+        if nav.feet_height_m() <= self.params["GDN_GATE_H_M"]:
+            self.plan = None  # below the gate: the terminal hold
+            return None
+        ref, t_go = self.descent_reference(nav, unlit_s)
+        if t_go <= PLAN_MIN_TIME_TO_GO_S and self.plan is not None:
+            return self.plan  # the last second to the gate flies the plan already made
+        x_axis = np.array(rotation_matrix(nav.q_wxyz))[:, 0]
+        up = self._vertical_specific_force_m_s2(nav.feet_height_m(), nav.speed_m_s, nav.mass_kg)
+        lean_now = up * x_axis[:2] / max(-float(x_axis[2]), 0.5)
+        plan = self.planner.solve(
+            nav.t_s,
+            nav.pos_ned_m[:2] - self.target_ned_m[:2],
+            nav.vel_ned_m_s[:2],
+            lean_now,
+            self._lean_accel,
+            self._lateral_disturbance,
+            ref,
+        )
+        self.plan_solves += 1
+        if plan.ok:
+            self.plan_solve_times_s.append(plan.solve_time_s)
+            self.plan = plan
+        return plan
+
+    def _observe_lateral_disturbance(
+        self, nav: NavState, thrust_now_n: float, thrust_dir_ned: np.ndarray, dt_s: float
+    ) -> None:
+        """What the horizontal accelerometers feel beyond the planner's model (wind, fins, model error),
+        low-passed: the plan carries it as a constant push, which makes it offset-free. The thrust's own
+        direction (body axis and gimbal) is modelled: the gimbal's sideways kick while the stage turns is the
+        attitude loop's doing, not a disturbance."""
+        if thrust_now_n <= 0.0:
+            return
+        x_axis = np.array(rotation_matrix(nav.q_wxyz))[:, 0]
+        thrust_accel = thrust_now_n / nav.mass_kg * thrust_dir_ned[:2]
+        _, damping = self._lean_effectiveness(nav.alt_m, nav.speed_m_s, thrust_now_n, thrust_now_n)
+        lift_per_rad = damping * max(nav.speed_m_s, 1.0)
+        modelled = thrust_accel - (lift_per_rad * x_axis[:2] + damping * nav.vel_ned_m_s[:2]) / nav.mass_kg
+        felt = nav.specific_force_ned_m_s2[:2]
+        blend = min(1.0, dt_s / self.params["GDN_DIST_TAU"])
+        self._lateral_disturbance = self._lateral_disturbance + blend * (felt - modelled - self._lateral_disturbance)
+
+    def landing_burn(
+        self,
+        nav: NavState,
+        legs: bool,
+        dt_s: float,
+        thrust_now_n: float = 0.0,
+        thrust_dir_ned: np.ndarray | None = None,
+    ) -> GuidanceOutput:
+        """Vertical: track the speed profile. Horizontal: the plan's lean, or the feedback law without one."""
         p = self.params
         h = max(nav.feet_height_m(), 0.0)
-        v_ref = self.speed_profile_m_s(h, nav.mass_kg)
+        # The profile's deck lies a margin below the estimated one: a stage that cannot hover and stops a
+        # little above the deck climbs away.
+        h_profile = h + p["GDN_DECK_MARGIN"]
+        v_ref = self.speed_profile_m_s(h_profile, nav.mass_kg)
         v_down = float(nav.vel_ned_m_s[2])
-        a_up = self.profile_deceleration_m_s2(h, nav.mass_kg) + p["GDN_VZ_KP"] * (v_down - v_ref)
+        a_up = self.profile_deceleration_m_s2(h_profile, nav.mass_kg) + p["GDN_VZ_KP"] * (v_down - v_ref)
         g = self.model.gravity_m_s2(nav.alt_m)
         # Thrust supplies what drag does not: the vertical specific force wanted, less the drag's share.
         vertical = max(g + a_up - self.drag_n(nav) / nav.mass_kg, 0.2 * g)
+        if thrust_dir_ned is not None:
+            self._observe_lateral_disturbance(nav, thrust_now_n, thrust_dir_ned, dt_s)
+        tilt_max = math.tan(self.tilt_limit_rad(h))
+        if h <= p["GDN_GATE_H_M"]:
+            lean = self._terminal_hold(nav, vertical)
+        elif self.plan is not None and self.plan.ok:
+            lean = self.plan.accel_at(nav.t_s) / vertical
+        else:
+            lean = self._lateral_feedback(nav, h, vertical, tilt_max, dt_s)
+        size = float(np.linalg.norm(lean))
+        if size > tilt_max:
+            lean = lean * (tilt_max / size)
+        self._lean_accel = lean * vertical
+        # Lean from the vertical, not from retrograde: slow near the deck, retrograde swings with every
+        # metre per second of sideways speed.
+        axis = self._rate_limited(_unit(np.array([lean[0], lean[1], -1.0])), dt_s)
+        thrust = nav.mass_kg * vertical / max(-float(axis[2]), 0.5)
+        return GuidanceOutput(_vec3(axis), thrust, 1, True, legs, True)
+
+    def _terminal_hold(self, nav: NavState, vertical: float) -> np.ndarray:
+        """Below the low gate: the plan has put the stage over the target, slow and upright; what is left is
+        to stay there, gently (the stage turns slowly), by damping the sideways speed (the disturbance the
+        accelerometers saw is leant against)."""
+        p = self.params
+        wanted = (
+            -p["GDN_TERM_KV"] * nav.vel_ned_m_s[:2]
+            - p["GDN_TERM_KP"] * (nav.pos_ned_m[:2] - self.target_ned_m[:2])
+            - self._lateral_disturbance
+        )
+        return wanted / vertical
+
+    def _lateral_feedback(self, nav: NavState, h: float, vertical: float, tilt_max: float, dt_s: float) -> np.ndarray:
+        """Without a plan: position and velocity feedback, turned into a lean through the net lateral force per
+        radian of tilt, thrust's share minus the body's normal force. Early in the burn the air wins (the
+        stage is pushed away from where its engine points), near the deck the engine does; the sign of the
+        gain says which way to lean."""
+        p = self.params
         # Near the deck only the horizontal speed matters: the position gain fades out with height.
         position_gain = p["GDN_POS_KP"] * min(1.0, h / p["GDN_POS_FADE_H_M"])
         wanted = position_gain * (self.target_ned_m[:2] - nav.pos_ned_m[:2]) - p["GDN_VEL_KP"] * nav.vel_ned_m_s[:2]
         qbar = 0.5 * air_density_kg_m3(nav.alt_m) * nav.speed_m_s**2
         per_rad = vertical - qbar * self._normal_area_per_rad_m2 / nav.mass_kg
-        # The lean allowed shrinks with height, so the stage is upright and still before the legs touch.
-        share = min(1.0, h / p["GDN_TILT_H_M"])
-        tilt_max = math.tan(math.radians(p["GDN_FINAL_TILT"] + (p["GDN_MAX_TILT"] - p["GDN_FINAL_TILT"]) * share))
         # A regularised inverse: 1 / gain where the gain is large, easing to no lean at all where thrust and
         # air cancel (the sign changes there, and a plain inverse would throw the stage from side to side).
         feedforward = wanted * per_rad / (per_rad * per_rad + LATERAL_GAIN_SOFT**2)
@@ -277,11 +472,7 @@ class Guidance:
         if size > tilt_max:
             tilt *= tilt_max / size
             self._burn_tilt = tilt - feedforward  # anti-windup: the integral holds at the limit
-        # Lean from the vertical, not from retrograde: slow near the deck, retrograde swings with every
-        # metre per second of sideways speed.
-        axis = self._rate_limited(_unit(np.array([tilt[0], tilt[1], -1.0])), dt_s)
-        thrust = nav.mass_kg * vertical / max(-float(axis[2]), 0.5)
-        return GuidanceOutput(_vec3(axis), thrust, 1, True, legs, True)
+        return tilt
 
     def _rate_limited(self, axis: np.ndarray, dt_s: float) -> np.ndarray:
         """Turn the commanded axis no faster than GDN_AXIS_RATE: the attitude loop follows, never chases steps."""

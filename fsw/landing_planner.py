@@ -1,0 +1,445 @@
+"""The landing burn's horizontal plan: a convex QP solved by OSQP over the time left to touchdown.
+
+The vertical channel follows the guidance's speed-against-height profile; along it the time to go, the
+thrust's vertical share, the dynamic pressure and the mass are known in advance, and the horizontal motion is
+linear in the thrust's horizontal specific force `a` (per axis, NED north and east, relative to the target):
+
+    p' = v,   v' = c(t) a - k(t) v + d,   a' = (a_cmd - a) / tau
+
+- `c` is the net effect of leaning: the thrust's horizontal share minus the body's aerodynamic force across the
+  flow that the lean itself causes. High in the burn the air wins (`c < 0`: leaning east pushes the stage west),
+  near the deck thrust does; a plan over the whole burn uses both, where a feedback law has to guess the sign.
+- `k` is the crossflow's damping of horizontal speed, `d` what the accelerometers say the model misses (wind).
+- `tau` is the lag of the lean the stage has behind the lean commanded (the attitude loop's time constant):
+  planning with it is what keeps the last seconds from overshooting.
+
+Each step is discretised exactly (the chain's closed form, the command and `d` held over the step).
+
+Shrinking horizon: the horizon always ends at touchdown (N steps of t_go / N), so the plan is re-solved as the
+burn goes on without postponing the landing. Constraints: the lean inside a polygon (the tilt limit, shrinking
+near the deck), its rate of change (the attitude loop's pace), and a glide-slope cone over the target (soft:
+a slack keeps the problem feasible from any state). Terminal position and speed are weighted heavily rather
+than imposed, for the same reason. The sparsity pattern is fixed: each solve only updates values and warm
+starts.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import osqp
+import scipy.sparse as sp
+
+N_STATE = 6  # p_n, p_e, v_n, v_e, a_n, a_e (a: the lean's horizontal specific force the stage has)
+N_INPUT = 2  # the lean commanded, north and east
+_P, _V, _A = 0, 2, 4  # offsets of the position, speed and lean pairs in a state
+POLYGON_SIDES = 8  # four directions, both signs: inscribed in the circle of the tilt limit
+_DIRECTIONS = np.array([(math.cos(k * math.pi / 4), math.sin(k * math.pi / 4)) for k in range(4)])
+_INSCRIBED = math.cos(math.pi / POLYGON_SIDES)  # the octagon inside the circle, not around it
+# Only a solved plan is flown: an inaccurate one may be far from its own limits; the feedback law stands in.
+_SOLVED = frozenset({int(osqp.SolverStatus.OSQP_SOLVED)})
+
+
+@dataclass(frozen=True, slots=True)
+class PlannerWeights:
+    accel: float  # per step, on |a|^2 (m/s^2)^2: effort
+    untrusted: float  # extra effort weight, times (1 - c / trusted)^2, where the lean acts weakly or backwards
+    trusted: float  # lean effectiveness c above which the model is trusted (thrust clearly wins over the air)
+    accel_change: float  # per step, on |a_k - a_k-1|^2: smoothness for the attitude loop
+    position: float  # per step, on |p|^2: be over the target early
+    terminal_position: float  # on |p_N|^2
+    terminal_velocity: float  # on |v_N|^2
+    terminal_lean: float  # on the lean the stage has at touchdown, |a_N|^2: upright on the deck
+    settle_s: float  # the last seconds before touchdown are weighted as touchdown itself: settled, not arriving
+    glide_slack: float  # per metre outside the glide cone (linear) and its square
+
+
+@dataclass(frozen=True, slots=True)
+class DescentReference:
+    """The vertical plan the horizontal one rides on, step k = 0..N-1 (heights at k = 0..N)."""
+
+    dt_s: float
+    height_m: np.ndarray  # feet above the deck, N+1
+    lean_effectiveness: np.ndarray  # c, N
+    damping_per_s: np.ndarray  # k, N
+    lean_max_m_s2: np.ndarray  # largest |a| (tilt limit times the thrust's vertical specific force), N
+    lean_rate_m_s3: np.ndarray  # largest |da/dt|, N
+    lean_lag_s: float  # tau
+    glide_cot: float  # horizontal distance allowed per metre of height
+    glide_floor_m: float  # the cone's radius at the deck
+
+
+@dataclass(frozen=True, slots=True)
+class LateralPlan:
+    t0_s: float
+    dt_s: float
+    accel_m_s2: np.ndarray  # N x 2, the thrust's horizontal specific force commanded
+    pos_m: np.ndarray  # (N+1) x 2, relative to the target
+    vel_m_s: np.ndarray  # (N+1) x 2
+    solve_time_s: float
+    iterations: int
+    status: str
+    ok: bool
+
+    def accel_at(self, t_s: float) -> np.ndarray:
+        """The plan's input at this time (zero-order hold), the last one past the end."""
+        k = int((t_s - self.t0_s) / self.dt_s) if self.dt_s > 0.0 else 0
+        return self.accel_m_s2[min(max(k, 0), len(self.accel_m_s2) - 1)]
+
+
+class _Pattern:
+    """A sparse matrix assembled from (row, col, value) triplets in a fixed order; `values` in the same order
+    give the CSC data array OSQP wants, so updates keep the pattern it factorised."""
+
+    def __init__(self, rows: list[int], cols: list[int], shape: tuple[int, int]) -> None:
+        order = np.arange(1, len(rows) + 1, dtype=float)
+        m = sp.csc_matrix((order, (rows, cols)), shape=shape)
+        if m.nnz != len(rows):
+            raise ValueError("duplicate entries in a QP pattern")
+        self.permutation = m.data.astype(np.int64) - 1
+        self.matrix = m
+
+    def csc(self, values: np.ndarray) -> sp.csc_matrix:
+        m = self.matrix.copy()
+        m.data = values[self.permutation]
+        return m
+
+    def data(self, values: np.ndarray) -> np.ndarray:
+        return values[self.permutation]
+
+
+class LateralPlanner:
+    """Builds the QP once for N steps; `solve` fills in the values of this instant and warm-starts."""
+
+    def __init__(self, steps: int, weights: PlannerWeights, max_iter: int = 4000) -> None:
+        if steps < 2:
+            raise ValueError(f"the landing plan needs at least 2 steps, got {steps}")
+        self.steps = steps
+        self.weights = weights
+        n = steps
+        self.n_x = N_STATE * (n + 1)
+        self.n_u = N_INPUT * n
+        self.n_s = n  # one glide slack per step k = 1..N
+        self.n_z = self.n_x + self.n_u + self.n_s
+        self._build(n)
+        self._solver = osqp.OSQP()
+        P0, A0 = self._values_for(_neutral_reference(n))
+        self._solver.setup(
+            P=self._p_pattern.csc(P0),
+            q=np.zeros(self.n_z),
+            A=self._a_pattern.csc(A0),
+            l=np.zeros(self._n_rows),
+            u=np.zeros(self._n_rows),
+            verbose=False,
+            warm_starting=True,
+            polishing=False,
+            eps_abs=1e-4,
+            eps_rel=1e-4,
+            max_iter=max_iter,
+        )
+        self.failures = 0
+
+    # --- indices ----------------------------------------------------------------------------------------
+    def _x(self, k: int, i: int) -> int:
+        return N_STATE * k + i
+
+    def _u(self, k: int, i: int) -> int:
+        return self.n_x + N_INPUT * k + i
+
+    def _s(self, k: int) -> int:  # k = 1..N
+        return self.n_x + self.n_u + (k - 1)
+
+    def _build(self, n: int) -> None:
+        # Cost: diagonal on states, slack, and a tridiagonal (per axis) on the inputs: effort plus changes.
+        p_rows: list[int] = []
+        p_cols: list[int] = []
+        for k in range(n + 1):
+            for i in range(N_STATE):
+                p_rows.append(self._x(k, i))
+                p_cols.append(self._x(k, i))
+        for k in range(n):
+            for i in range(N_INPUT):
+                if k > 0:  # upper triangle: (k-1, k)
+                    p_rows.append(self._u(k - 1, i))
+                    p_cols.append(self._u(k, i))
+                p_rows.append(self._u(k, i))
+                p_cols.append(self._u(k, i))
+        for k in range(1, n + 1):
+            p_rows.append(self._s(k))
+            p_cols.append(self._s(k))
+        self._p_pattern = _Pattern(p_rows, p_cols, (self.n_z, self.n_z))
+
+        rows: list[int] = []
+        cols: list[int] = []
+        row = 0
+        self._row_init = row
+        for i in range(N_STATE):  # x_0 = the estimate
+            rows.append(row + i)
+            cols.append(self._x(0, i))
+        row += N_STATE
+        self._row_dyn = row
+        for k in range(n):  # x_k+1 = Ad x_k + Bd u_k + e_k, per axis; Ad is upper triangular (p <- v <- a)
+            for axis in range(2):
+                p_, v_, a_ = (self._x(k, off + axis) for off in (_P, _V, _A))
+                pr, vr, ar = row + _P + axis, row + _V + axis, row + _A + axis
+                rows += [pr] * 5 + [vr] * 4 + [ar] * 3
+                cols += [p_, v_, a_, self._u(k, axis), self._x(k + 1, _P + axis)]
+                cols += [v_, a_, self._u(k, axis), self._x(k + 1, _V + axis)]
+                cols += [a_, self._u(k, axis), self._x(k + 1, _A + axis)]
+            row += N_STATE
+        self._row_lean = row
+        for k in range(n):  # the lean polygon
+            for _ in range(len(_DIRECTIONS)):
+                rows += [row, row]
+                cols += [self._u(k, 0), self._u(k, 1)]
+                row += 1
+        self._row_rate = row
+        for k in range(n):  # the lean's rate (k = 0 against the command in force)
+            for i in range(N_INPUT):
+                rows.append(row)
+                cols.append(self._u(k, i))
+                if k > 0:
+                    rows.append(row)
+                    cols.append(self._u(k - 1, i))
+                row += 1
+        self._row_glide = row
+        for k in range(1, n + 1):  # |dir . p_k| - s_k <= cone radius, as two one-sided rows per direction
+            for _ in range(len(_DIRECTIONS)):
+                for _ in range(2):  # dir . p - s <= r, then dir . p + s >= -r
+                    rows += [row, row, row]
+                    cols += [self._x(k, _P), self._x(k, _P + 1), self._s(k)]
+                    row += 1
+        self._row_slack = row
+        for k in range(1, n + 1):
+            rows.append(row)
+            cols.append(self._s(k))
+            row += 1
+        self._n_rows = row
+        self._a_pattern = _Pattern(rows, cols, (row, self.n_z))
+
+    def _values_for(self, ref: DescentReference) -> tuple[np.ndarray, np.ndarray]:
+        n, w, dt = self.steps, self.weights, ref.dt_s
+        # P (upper triangle, same order as _build), as OSQP's 1/2 z'Pz: twice the weights.
+        pv: list[float] = []
+        settle_from = n - max(1, math.ceil(w.settle_s / dt)) if dt > 0.0 else n - 1
+        for k in range(n + 1):
+            if k > settle_from:  # the settled part's share of the touchdown weights, per step
+                share = 1.0 / (n - settle_from)
+                wp, wv, wa = (share * w.terminal_position, share * w.terminal_velocity, share * w.terminal_lean)
+            else:
+                wp, wv, wa = (w.position if k > 0 else 0.0), 0.0, 0.0
+            pv += [2.0 * wp, 2.0 * wp, 2.0 * wv, 2.0 * wv, 2.0 * wa, 2.0 * wa]
+        for k in range(n):
+            for _ in range(N_INPUT):
+                if k > 0:
+                    pv.append(-2.0 * w.accel_change)
+                # Each input sits in two change terms (with its neighbours), the last one in one.
+                changes = 2.0 if k < n - 1 else 1.0
+                pv.append(2.0 * (self._effort_weight(float(ref.lean_effectiveness[k])) + w.accel_change * changes))
+        pv += [2.0 * w.glide_slack * 1e-2] * n
+        av: list[float] = []
+        av += [1.0] * N_STATE
+        self._disturbance_gain = np.empty((n, 3))
+        for k in range(n):
+            ad, bd = _step(float(ref.lean_effectiveness[k]), float(ref.damping_per_s[k]), ref.lean_lag_s, dt)
+            self._disturbance_gain[k] = bd[:, 1]
+            for _ in range(2):
+                av += [ad[0, 0], ad[0, 1], ad[0, 2], bd[0, 0], -1.0]
+                av += [ad[1, 1], ad[1, 2], bd[1, 0], -1.0]
+                av += [ad[2, 2], bd[2, 0], -1.0]
+        for _ in range(n):
+            for d in _DIRECTIONS:
+                av += [float(d[0]), float(d[1])]
+        for k in range(n):
+            for _ in range(N_INPUT):
+                av.append(1.0)
+                if k > 0:
+                    av.append(-1.0)
+        for _ in range(1, n + 1):
+            for d in _DIRECTIONS:
+                av += [float(d[0]), float(d[1]), -1.0]  # dir . p - s <= r
+                av += [float(d[0]), float(d[1]), 1.0]  # dir . p + s >= -r
+        av += [1.0] * n
+        return np.asarray(pv), np.asarray(av)
+
+    def _effort_weight(self, c: float) -> float:
+        """Where the air's share of the lean is large, its model (lift slopes, wind) is least sure and its sign
+        may be wrong: the plan does its steering where thrust wins."""
+        w = self.weights
+        shortfall = max(0.0, 1.0 - c / w.trusted) if w.trusted > 0.0 else 0.0
+        return w.accel * (1.0 + w.untrusted * shortfall * shortfall)
+
+    def _bounds(
+        self,
+        ref: DescentReference,
+        x0: np.ndarray,
+        a_prev: np.ndarray,
+        disturbance_m_s2: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        n, dt = self.steps, ref.dt_s
+        low = np.empty(self._n_rows)
+        high = np.empty(self._n_rows)
+        low[:N_STATE] = high[:N_STATE] = x0
+        r = self._row_dyn
+        for k in range(n):
+            gain = self._disturbance_gain[k]
+            e = np.array([gain[0], gain[0], gain[1], gain[1], gain[2], gain[2]]) * np.tile(disturbance_m_s2, 3)
+            low[r : r + N_STATE] = high[r : r + N_STATE] = -e
+            r += N_STATE
+        r = self._row_lean
+        for k in range(n):
+            reach = float(ref.lean_max_m_s2[k]) * _INSCRIBED
+            low[r : r + 4], high[r : r + 4] = -reach, reach
+            r += 4
+        r = self._row_rate
+        for k in range(n):
+            step = float(ref.lean_rate_m_s3[k]) * dt
+            for i in range(N_INPUT):
+                centre = float(a_prev[i]) if k == 0 else 0.0
+                low[r], high[r] = centre - step, centre + step
+                r += 1
+        r = self._row_glide
+        for k in range(1, n + 1):
+            radius = max(float(ref.height_m[k]) * ref.glide_cot, ref.glide_floor_m)
+            for _ in range(len(_DIRECTIONS)):
+                low[r], high[r] = -np.inf, radius
+                low[r + 1], high[r + 1] = -radius, np.inf
+                r += 2
+        low[r : r + n], high[r : r + n] = 0.0, np.inf
+        return low, high
+
+    def solve(
+        self,
+        t_s: float,
+        pos_rel_m: np.ndarray,
+        vel_m_s: np.ndarray,
+        lean_m_s2: np.ndarray,
+        a_prev_m_s2: np.ndarray,
+        disturbance_m_s2: np.ndarray,
+        ref: DescentReference,
+    ) -> LateralPlan:
+        """From the state relative to the target, the lean the stage has and the one commanded last."""
+        n = self.steps
+        x0 = np.array([*pos_rel_m[:2], *vel_m_s[:2], *lean_m_s2[:2]], dtype=float)
+        inputs = (x0, a_prev_m_s2, disturbance_m_s2, ref.lean_effectiveness, ref.lean_max_m_s2, ref.height_m)
+        if not all(np.all(np.isfinite(v)) for v in inputs) or not (ref.dt_s > 0.0 and math.isfinite(ref.dt_s)):
+            self.failures += 1
+            return _hold(t_s, ref.dt_s, n, a_prev_m_s2, "non-finite input")
+        # The previous input may sit outside this instant's polygon (the limit shrinks): start from inside it.
+        a_prev = np.asarray(a_prev_m_s2, dtype=float)
+        reach0 = float(ref.lean_max_m_s2[0]) * _INSCRIBED
+        size = float(np.max(np.abs(_DIRECTIONS @ a_prev))) if a_prev.any() else 0.0
+        if size > reach0 > 0.0:
+            a_prev = a_prev * (reach0 / size)
+        P, A = self._values_for(ref)  # before the bounds: it sets the disturbance's gains
+        low, high = self._bounds(ref, x0, a_prev, np.asarray(disturbance_m_s2, dtype=float))
+        q = np.zeros(self.n_z)
+        for i in range(N_INPUT):
+            q[self._u(0, i)] = -2.0 * self.weights.accel_change * float(a_prev[i])
+        for k in range(1, n + 1):
+            q[self._s(k)] = self.weights.glide_slack
+        self._solver.update(Px=self._p_pattern.data(P), Ax=self._a_pattern.data(A), q=q, l=low, u=high)
+        result = self._solver.solve(raise_error=False)
+        info = result.info
+        if info.status_val not in _SOLVED or result.x is None or not np.all(np.isfinite(result.x)):
+            self.failures += 1
+            return _hold(t_s, ref.dt_s, n, a_prev, str(info.status))
+        z = np.asarray(result.x, dtype=float)
+        states = z[: self.n_x].reshape(n + 1, N_STATE)
+        accel = _within_limits(z[self.n_x : self.n_x + self.n_u].reshape(n, N_INPUT), a_prev, ref)
+        return LateralPlan(
+            t0_s=t_s,
+            dt_s=ref.dt_s,
+            accel_m_s2=accel,
+            pos_m=states[:, _P : _P + 2].copy(),
+            vel_m_s=states[:, _V : _V + 2].copy(),
+            solve_time_s=float(info.run_time),
+            iterations=int(info.iter),
+            status=str(info.status),
+            ok=True,
+        )
+
+
+def _phi(rate: float, t: float) -> float:
+    """int_0^t exp(-rate s) ds."""
+    return -math.expm1(-rate * t) / rate if rate * t > 1e-9 else t
+
+
+def _phi_integral(rate: float, t: float) -> float:
+    """int_0^t _phi(rate, s) ds."""
+    return (t - _phi(rate, t)) / rate if rate * t > 1e-6 else 0.5 * t * t
+
+
+def _step(c: float, damping_per_s: float, lag_s: float, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact discretisation of one axis over a step: state (p, v, a), inputs (a_cmd, d) held. Closed form
+    (the chain is triangular): a relaxes to a_cmd at 1/lag, v is driven by c a + d and damped at k."""
+    k, lam, h = max(damping_per_s, 0.0), 1.0 / lag_s, dt_s
+    if abs(k - lam) < 1e-6 * lam:  # the two rates equal: nudge one (the closed form's 0/0)
+        k = lam * (1.0 - 1e-6)
+    e_lam, e_k = math.exp(-lam * h), math.exp(-k * h)
+    phi_k = _phi(k, h)
+    big_phi_k = _phi_integral(k, h)
+    psi = (e_lam - e_k) / (k - lam)  # int_0^h exp(-k (h - s)) exp(-lam s) ds
+    big_psi = (_phi(lam, h) - phi_k) / (k - lam)  # int_0^h psi
+    ad = np.array(
+        [
+            [1.0, phi_k, c * big_psi],
+            [0.0, e_k, c * psi],
+            [0.0, 0.0, e_lam],
+        ]
+    )
+    bd = np.array(
+        [
+            [c * (big_phi_k - big_psi), big_phi_k],
+            [c * (phi_k - psi), phi_k],
+            [1.0 - e_lam, 0.0],
+        ]
+    )
+    return ad, bd
+
+
+def _within_limits(accel: np.ndarray, a_prev: np.ndarray, ref: DescentReference) -> np.ndarray:
+    """ADMM meets the constraints to its tolerance only: the inputs flown are put exactly inside the rate
+    limit and the polygon (a few mm/s^2 at most). From the previous input, which is inside both, towards the
+    rate-clipped one as far as the polygon allows: a point of both sets."""
+    out = accel.copy()
+    last = np.asarray(a_prev, dtype=float)
+    for k in range(len(out)):
+        step = float(ref.lean_rate_m_s3[k]) * ref.dt_s
+        delta = np.clip(out[k], last - step, last + step) - last
+        reach = float(ref.lean_max_m_s2[k]) * _INSCRIBED
+        t = 1.0
+        for d in _DIRECTIONS:
+            start, move = float(d @ last), float(d @ delta)
+            limit = reach if move > 0.0 else -reach
+            if move != 0.0 and abs(start + move) > reach:
+                t = min(t, max(0.0, (limit - start) / move))
+        last = last + t * delta
+        if float(np.max(np.abs(_DIRECTIONS @ last))) > reach:  # the limit itself shrank below the last input
+            last = last * (reach / float(np.max(np.abs(_DIRECTIONS @ last))))
+        out[k] = last
+    return out
+
+
+def _hold(t_s: float, dt_s: float, n: int, a_prev: np.ndarray, status: str) -> LateralPlan:
+    """No plan: hold the lean in force (the caller falls back on its feedback law)."""
+    held = np.tile(np.nan_to_num(np.asarray(a_prev, dtype=float)), (n, 1))
+    nan = np.full((n + 1, 2), np.nan)
+    return LateralPlan(t_s, dt_s if dt_s > 0.0 else 1.0, held, nan, nan, 0.0, 0, status, False)
+
+
+def _neutral_reference(n: int) -> DescentReference:
+    """Any well-formed values: the factorisation's pattern is what setup needs."""
+    return DescentReference(
+        dt_s=0.5,
+        height_m=np.linspace(500.0, 0.0, n + 1),
+        lean_effectiveness=np.ones(n),
+        damping_per_s=np.full(n, 0.1),
+        lean_max_m_s2=np.full(n, 3.0),
+        lean_rate_m_s3=np.full(n, 1.0),
+        glide_cot=0.5,
+        glide_floor_m=2.0,
+        lean_lag_s=0.5,
+    )

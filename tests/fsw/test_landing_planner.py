@@ -1,0 +1,183 @@
+"""The landing burn's horizontal plan (fsw/landing_planner.py): its discretisation, its constraints, and that
+re-solving it as the burn goes on lands a point mass on the target."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.linalg import expm
+
+from fsw.landing_planner import (
+    _DIRECTIONS,
+    _INSCRIBED,
+    DescentReference,
+    LateralPlanner,
+    PlannerWeights,
+    _step,
+)
+
+WEIGHTS = PlannerWeights(
+    accel=1.0,
+    untrusted=10.0,
+    trusted=0.25,
+    accel_change=20.0,
+    position=0.02,
+    terminal_position=3000.0,
+    terminal_velocity=3000.0,
+    terminal_lean=300.0,
+    settle_s=2.0,
+    glide_slack=1000.0,
+)
+STEPS = 20
+
+
+def reference(
+    t_go_s: float, c: float = 1.0, damping: float = 0.05, lean_max: float = 3.0, lag_s: float = 0.5
+) -> DescentReference:
+    return DescentReference(
+        dt_s=t_go_s / STEPS,
+        height_m=np.linspace(8.0 * t_go_s, 0.0, STEPS + 1),
+        lean_effectiveness=np.full(STEPS, c),
+        damping_per_s=np.full(STEPS, damping),
+        lean_max_m_s2=np.full(STEPS, lean_max),
+        lean_rate_m_s3=np.full(STEPS, 2.0),
+        lean_lag_s=lag_s,
+        glide_cot=1.0,
+        glide_floor_m=3.0,
+    )
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    c=st.floats(-3.0, 1.5),
+    # (subnormal dampings send scipy's expm astray, not the closed form: none are physical)
+    damping=st.one_of(st.just(0.0), st.floats(1e-6, 2.0)),
+    lag_s=st.floats(0.05, 3.0),
+    dt_s=st.floats(0.01, 2.0),
+)
+def test_step_is_the_exact_discretisation(c: float, damping: float, lag_s: float, dt_s: float) -> None:
+    # The closed form against the matrix exponential of the continuous chain (p, v, a; inputs a_cmd, d).
+    m = np.zeros((5, 5))
+    m[0, 1] = 1.0
+    m[1, 1], m[1, 2], m[1, 4] = -damping, c, 1.0
+    m[2, 2], m[2, 3] = -1.0 / lag_s, 1.0 / lag_s
+    exact = expm(m * dt_s)
+    ad, bd = _step(c, damping, lag_s, dt_s)
+    # 1e-6 relative: the equal-rates nudge (1e-6 of the rate) is the largest error the closed form makes.
+    np.testing.assert_allclose(ad, exact[:3, :3], rtol=1e-6, atol=1e-6 * max(1.0, dt_s * dt_s))
+    np.testing.assert_allclose(bd, exact[:3, 3:], rtol=1e-6, atol=1e-6 * max(1.0, dt_s * dt_s))
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    pos=st.tuples(st.floats(-200.0, 200.0), st.floats(-200.0, 200.0)),
+    vel=st.tuples(st.floats(-30.0, 30.0), st.floats(-30.0, 30.0)),
+    lean=st.tuples(st.floats(-3.0, 3.0), st.floats(-3.0, 3.0)),
+    c=st.floats(-2.0, 1.2),
+    lean_max=st.floats(0.5, 5.0),
+    t_go=st.floats(2.0, 20.0),
+)
+def test_every_plan_keeps_the_lean_and_its_rate_within_limits(
+    pos: tuple[float, float],
+    vel: tuple[float, float],
+    lean: tuple[float, float],
+    c: float,
+    lean_max: float,
+    t_go: float,
+) -> None:
+    planner = LateralPlanner(STEPS, WEIGHTS)
+    ref = reference(t_go, c=c, lean_max=lean_max)
+    prev = np.array(lean)
+    plan = planner.solve(0.0, np.array(pos), np.array(vel), np.array(lean), prev, np.zeros(2), ref)
+    size = float(np.max(np.abs(_DIRECTIONS @ prev)))
+    start = prev * (lean_max * _INSCRIBED / size) if size > lean_max * _INSCRIBED else prev
+    if not plan.ok:  # not solved within the iteration bound: the lean in force is held, flagged
+        assert plan.status in ("maximum iterations reached", "solved inaccurate")
+        np.testing.assert_allclose(plan.accel_m_s2[0], start)
+        return
+    # The inputs are put inside their limits after the solve: only rounding is left.
+    tol = 1e-9
+    projections = plan.accel_m_s2 @ _DIRECTIONS.T
+    assert np.all(np.abs(projections) <= lean_max * _INSCRIBED + tol)
+    changes = np.diff(plan.accel_m_s2, axis=0)
+    assert np.all(np.abs(changes) <= 2.0 * ref.dt_s + tol)
+    # The first input is within one rate step of the command in force (clipped into the polygon first).
+    assert np.all(np.abs(plan.accel_m_s2[0] - start) <= 2.0 * ref.dt_s + tol)
+
+
+def simulate_landing(
+    c: float, damping: float, lag_s: float, disturbance: np.ndarray, t_go_s: float = 12.0
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """A point mass with the planner's own dynamics, integrated finely, the plan re-solved at 10 Hz with a
+    shrinking horizon (and the disturbance observed perfectly). Returns the touchdown position and speed
+    and the largest lean used."""
+    planner = LateralPlanner(STEPS, WEIGHTS)
+    x = np.array([[40.0, -25.0], [-6.0, 4.0], [0.0, 0.0]])  # rows p, v, a; columns north, east
+    command = np.zeros(2)
+    dt_sim, t = 0.01, 0.0
+    plan = None
+    largest = 0.0
+    while t < t_go_s - 1e-9:
+        remaining = t_go_s - t
+        if plan is None or (round(t / dt_sim) % 10 == 0 and remaining > 1.0):
+            ref = reference(remaining, c, damping, 3.0, lag_s)
+            plan = planner.solve(t, x[0], x[1], x[2], command, disturbance, ref)
+            assert plan.ok, plan.status
+        command = plan.accel_at(t)
+        largest = max(largest, float(np.linalg.norm(command)))
+        ad, bd = _step(c, damping, lag_s, dt_sim)
+        x = ad @ x + bd @ np.vstack((command, disturbance))
+        t += dt_sim
+    return x[0], x[1], largest
+
+
+@pytest.mark.parametrize(
+    ("c", "damping", "disturbance"),
+    [
+        (1.0, 0.02, (0.0, 0.0)),  # thrust alone
+        (0.6, 0.3, (0.4, -0.3)),  # air against the lean, a steady push (wind)
+    ],
+)
+def test_re_solved_plan_lands_a_point_mass_on_the_target(
+    c: float, damping: float, disturbance: tuple[float, float]
+) -> None:
+    pos, vel, largest = simulate_landing(c, damping, 0.5, np.array(disturbance))
+    # From 47 m off and 7 m/s sideways: within 0.5 m and 0.2 m/s (the touchdown limits are 10 m and 1 m/s;
+    # what is left is the soft terminal weights' share and the last second flown without re-solving).
+    assert float(np.linalg.norm(pos)) < 0.5
+    assert float(np.linalg.norm(vel)) < 0.2
+    assert largest <= 3.0 + 1e-2
+
+
+def test_where_the_air_wins_the_plan_leans_the_other_way() -> None:
+    # c < 0: leaning north pushes south. To go north (the target is north of the stage), lean south.
+    planner = LateralPlanner(STEPS, WEIGHTS)
+    ref = reference(10.0, c=-1.0)
+    plan = planner.solve(0.0, np.array([-30.0, 0.0]), np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(2), ref)
+    assert plan.ok
+    assert float(np.mean(plan.accel_m_s2[: STEPS // 2, 0])) < -0.1
+    # and the predicted end is at the target, from the plan's own states
+    assert abs(float(plan.pos_m[-1, 0])) < 1.0
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf])
+def test_non_finite_input_gives_no_plan_and_holds_the_lean(bad: float) -> None:
+    planner = LateralPlanner(STEPS, WEIGHTS)
+    lean = np.array([0.3, -0.2])
+    plan = planner.solve(0.0, np.array([bad, 0.0]), np.zeros(2), lean, lean, np.zeros(2), reference(8.0))
+    assert not plan.ok
+    assert plan.status == "non-finite input"
+    np.testing.assert_array_equal(plan.accel_at(1.0), lean)
+    assert planner.failures == 1
+    # the planner is not broken by it
+    good = planner.solve(0.0, np.array([5.0, 0.0]), np.zeros(2), lean, lean, np.zeros(2), reference(8.0))
+    assert good.ok
+
+
+def test_too_few_steps_is_refused() -> None:
+    with pytest.raises(ValueError, match="at least 2 steps"):
+        LateralPlanner(1, WEIGHTS)
