@@ -1,0 +1,501 @@
+"""Attitude model-predictive control: a sparse QP over a horizon, solved by OSQP at every call, linearised about
+the current state each time (the successive linearisation of the thesis's future work, section 9.1).
+
+Model, per call (body axes, inertia diagonal as fsw.vehicle_model gives it):
+
+- state x_k = (e_k, w_k), k = 1..N: e the pointing error, the rotation vector (rad) that takes the stage axis
+  onto the desired one (fsw.control.pointing_error_b: no roll component), w the body rate (rad/s);
+- input v_j = M_j / I, j = 0..Nc-1: the body moment divided by the axis inertia (rad/s2). Angular-acceleration
+  units keep the QP equally well scaled for a 3e7 kg m2 full stage and a 4e6 kg m2 empty one, and make the
+  weights independent of the inertia. After the control horizon the last input is held (v_k = v_{Nc-1}).
+- dynamics: Euler's equations I w_dot = M + d - w x I w linearised about the current rate w0
+  (w x I w ~ c0 + J (w - w0), J = [w0]x I - [I w0]x), so w_dot = v - K w + f with K = J / I and
+  f = (d + c0) / I (d the known disturbance moment); attitude error e_dot = w_ref - w to first order in e (the
+  e x w terms are dropped: every call re-measures e). Zero-order hold over Ts, discretised exactly up to
+  fourth order in K Ts (|K| ~ |w0|, so K Ts < 0.1 and the truncation is below 1e-7).
+- reference: the errors E_k to the setpoints at t + k Ts, all measured at the current attitude; the step
+  E_{k+1} - E_k drives the error dynamics, and w_ref = dE/dt is the rate the tracking cost asks for. A held
+  setpoint gives E_k = E_0 and w_ref = 0; a sequence (a ramp of the thesis's pitch profile) is anticipated.
+
+Cost (continuous-time weights, each stage multiplied by Ts so "thesis" and "ours" settings share weights):
+    sum_{k=1..N-1} Ts (q_e |e_k|^2 + q_w |w_k - w_ref_k|^2)  +  terminal(x_N)
+  + sum_{k=0..N-1} Ts r_a |v_k - v_eq|^2  +  sum_{j=0..Nc-1} Ts r_j |(v_j - v_{j-1}) / Ts|^2
+with v_{-1} the moment applied last (over I), v_eq = (c0 - d) / I the input that holds the current rate
+against the disturbance (penalising v - v_eq, not v, leaves no steady error under a known disturbance), and
+the terminal cost either the stage cost or, by default, the per-axis LQR cost-to-go of the double integrator
+with the same weights (the discrete Riccati solution): a short horizon then behaves like the infinite one.
+
+Constraints: |v_j| <= M_max / I per axis (the allocator's current authority, per call) and
+|v_j - v_{j-1}| <= Mdot_max Ts / I (moment-rate limit, per call, optional). The previous moment is clipped into
+the new bounds first, so the QP is always feasible even when the authority shrinks.
+
+The sparsity pattern is built once; a call writes new values into A (linearisation), q, l and u and solves
+warm-started. A solve that does not converge, converges inaccurately beyond a threshold, or exceeds its time
+budget (OSQP's own run_time) returns `fallback=True` with zero moment: the caller flies PID for that cycle.
+Non-finite inputs are refused like fsw.control.AttitudeController does: zero moment, `valid=False`.
+
+The caller should call `update` every Ts (the QP's moment-rate rows assume one call per sample) and hold the
+moment in between.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import osqp
+import scipy.linalg
+import scipy.sparse as sp
+
+from booster.frames import Quat, Vec3, rotation_matrix
+
+_SOLVED = int(osqp.SolverStatus.OSQP_SOLVED)
+_SOLVED_INACCURATE = int(osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
+N_X = 6  # (e_x, e_y, e_z, w_x, w_y, w_z)
+N_V = 3  # (M_x, M_y, M_z) / I
+_E = slice(0, 3)
+_W = slice(3, 6)
+_SERIES_ORDER = 4  # terms of the K Ts series in the discretisation (module docstring)
+
+
+@dataclass(frozen=True, slots=True)
+class MpcSettings:
+    """Horizon, weights (continuous-time, per unit of the module docstring's cost) and solver settings."""
+
+    sample_time_s: float = 0.02
+    horizon: int = 20  # N: prediction steps
+    control_horizon: int = 4  # Nc: free inputs, the last held to the end of the horizon
+    w_att: float = 100.0  # q_e, on the pointing error (rad)
+    w_rate: float = 5.0  # q_w, on the rate error (rad/s)
+    w_accel: float = 1.0  # r_a, on M / I - v_eq (rad/s2)
+    w_jerk: float = 1e-3  # r_j, on d(M / I)/dt (rad/s3)
+    terminal_cost: bool = True  # LQR cost-to-go on the last state (False: the stage cost, as Matlab's MPC)
+    eps_abs: float = 1e-5
+    eps_rel: float = 1e-5
+    max_iter: int = 200  # warm-started it needs a few tens; a bound keeps a bad call from running on
+    check_termination: int = 5  # OSQP's default 25 would make every solve take at least 25 iterations
+    solve_budget_s: float = 1e-3  # a solve that took longer (OSQP's run_time) is late: fallback
+    max_prim_res: float = 1e-3  # "solved inaccurate" accepted up to this primal residual (rad, rad/s2)
+
+    def __post_init__(self) -> None:
+        problems = []
+        if not (math.isfinite(self.sample_time_s) and self.sample_time_s > 0.0):
+            problems.append(f"sample_time_s = {self.sample_time_s} must be positive")
+        if self.horizon < 1:
+            problems.append(f"horizon = {self.horizon} must be at least 1")
+        if not 1 <= self.control_horizon <= self.horizon:
+            problems.append(f"control_horizon = {self.control_horizon} must be in [1, horizon = {self.horizon}]")
+        for name in ("w_att", "w_rate", "w_accel", "w_jerk"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                problems.append(f"{name} = {value} must be finite and non-negative")
+        if self.w_accel <= 0.0 and self.w_jerk <= 0.0:
+            problems.append("w_accel or w_jerk must be positive (else the inputs are not determined)")
+        if self.terminal_cost and self.w_accel <= 0.0:
+            problems.append("terminal_cost needs w_accel > 0 (the Riccati equation's input weight)")
+        if self.max_iter < 1 or self.check_termination < 1:
+            problems.append("max_iter and check_termination must be at least 1")
+        if problems:
+            raise ValueError("; ".join(problems))
+
+
+# Thesis section 6.3.1: sample time 0.1 s, prediction horizon 5, control horizon 2. The thesis gives no
+# weights (Matlab's MPC Designer chose them); ours are used, with Matlab's cost shape (no terminal term).
+THESIS_SETTINGS = MpcSettings(sample_time_s=0.1, horizon=5, control_horizon=2, terminal_cost=False)
+
+
+@dataclass(frozen=True, slots=True)
+class MpcOutput:
+    moment_b_n_m: tuple[float, float, float]
+    pointing_error_rad: float  # |E_0|, as AttitudeOutput.pointing_error_rad
+    predicted_error_rad: float  # |e_N|: the pointing error the plan ends the horizon with
+    solve_time_s: float  # OSQP's run_time (setup of the values excluded)
+    iterations: int
+    status: str  # OSQP's status text, or "rejected" for non-finite input
+    fallback: bool  # the solver failed or ran late: fly PID this cycle
+    valid: bool  # False: the input was refused (zero moment)
+
+
+def pointing_errors_b(R_b_to_ned: np.ndarray, x_des_ned: np.ndarray) -> np.ndarray:
+    """pointing_error_b for many setpoints at one attitude: (K, 3) desired axes (NED) -> (K, 3) rotations."""
+    d = x_des_ned @ R_b_to_ned  # rows: R^T x_des, each setpoint in body axes
+    d = d / np.linalg.norm(d, axis=1, keepdims=True)
+    axis = np.zeros_like(d)
+    axis[:, 1] = -d[:, 2]  # x_b cross d
+    axis[:, 2] = d[:, 1]
+    s = np.linalg.norm(axis, axis=1)
+    angle = np.arctan2(s, d[:, 0])
+    out = np.zeros_like(d)
+    turned = s >= 1e-9
+    out[turned] = axis[turned] * (angle[turned] / s[turned])[:, None]
+    # Exactly opposite: pitch is the axis the flip uses (as pointing_error_b).
+    out[~turned & (d[:, 0] < 0.0), 1] = math.pi
+    return out
+
+
+def _skew(a: np.ndarray) -> np.ndarray:
+    return np.array(((0.0, -a[2], a[1]), (a[2], 0.0, -a[0]), (-a[1], a[0], 0.0)))
+
+
+def _discretise(K: np.ndarray, ts: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """E = exp(-K Ts), F1 = int_0^Ts exp(-K s) ds, F2 = int_0^Ts F1(s) ds, as power series in K Ts."""
+    E = np.eye(3)
+    F1 = ts * np.eye(3)
+    F2 = 0.5 * ts * ts * np.eye(3)
+    term = np.eye(3)
+    factorial = 1.0
+    for n in range(1, _SERIES_ORDER + 1):
+        term = term @ (-K)
+        factorial *= n
+        E = E + term * ts**n / factorial
+        F1 = F1 + term * ts ** (n + 1) / (factorial * (n + 1))
+        F2 = F2 + term * ts ** (n + 2) / (factorial * (n + 1) * (n + 2))
+    return E, F1, F2
+
+
+def lqr_cost_to_go(settings: MpcSettings) -> np.ndarray:
+    """Per-axis terminal weight (2 x 2, on (e, w)): the discrete Riccati solution of the double integrator
+    e+ = e - Ts w - Ts^2/2 v, w+ = w + Ts v with the stage weights Ts diag(q_e, q_w) and Ts r_a."""
+    ts = settings.sample_time_s
+    A = np.array(((1.0, -ts), (0.0, 1.0)))
+    B = np.array(((-0.5 * ts * ts,), (ts,)))
+    Q = ts * np.diag((settings.w_att, settings.w_rate))
+    R = np.array(((ts * settings.w_accel,),))
+    P: np.ndarray = scipy.linalg.solve_discrete_are(A, B, Q, R)
+    return P
+
+
+class _Pattern:
+    """A sparse matrix's entries, each taking its value from a slot of a small source vector: the CSC data is
+    then `source[slots]`, one gather per call, in an order fixed at setup."""
+
+    def __init__(self, shape: tuple[int, int]) -> None:
+        self.shape = shape
+        self.rows: list[int] = []
+        self.cols: list[int] = []
+        self.tags: list[int] = []
+
+    def add(self, row: int, col: int, tag: int) -> None:
+        self.rows.append(row)
+        self.cols.append(col)
+        self.tags.append(tag)
+
+    def block(self, row: int, col: int, tags: np.ndarray) -> None:
+        for (i, j), tag in np.ndenumerate(tags):
+            self.add(row + i, col + j, int(tag))
+
+    def diagonal(self, row: int, col: int, size: int, tag: int) -> None:
+        for i in range(size):
+            self.add(row + i, col + i, tag)
+
+    def csc(self, source: np.ndarray) -> tuple[sp.csc_matrix, np.ndarray]:
+        """The matrix with values from `source`, and the slot of each CSC data entry."""
+        order = np.arange(1, len(self.rows) + 1, dtype=float)  # entry ids, never zero: none is dropped
+        pattern = sp.csc_matrix((order, (self.rows, self.cols)), shape=self.shape)
+        pattern.sort_indices()
+        if pattern.nnz != len(self.rows):
+            raise ValueError("duplicate entries in a QP pattern")
+        slots = np.asarray(self.tags)[pattern.data.astype(int) - 1]
+        return sp.csc_matrix((source[slots], pattern.indices, pattern.indptr), shape=self.shape), slots
+
+
+# Slots of the constraint matrix's source vector: constants, then the linearisation's blocks (row-major).
+_ONE, _MINUS_ONE = 0, 1
+_PHI_EW = 2 + np.arange(9).reshape(3, 3)  # -d e_{k+1} / d w_k = F1
+_PHI_WW = 11 + np.arange(9).reshape(3, 3)  # -d w_{k+1} / d w_k = -E
+_GAM_E = 20 + np.arange(9).reshape(3, 3)  # -d e_{k+1} / d v = F2
+_GAM_W = 29 + np.arange(9).reshape(3, 3)  # -d w_{k+1} / d v = -F1
+_N_SLOTS = 38
+
+
+class AttitudeMpc:
+    """The QP of the module docstring, set up once; `update` re-linearises, solves and returns the moment."""
+
+    def __init__(self, settings: MpcSettings) -> None:
+        self.settings = s = settings
+        N, Nc, ts = s.horizon, s.control_horizon, s.sample_time_s
+        self.n_var = N * N_X + Nc * N_V
+        self.n_con = N * N_X + Nc * N_V + (Nc - 1) * N_V
+        self._iv = N * N_X  # first input variable
+        self._ib = N * N_X  # first input-bound row
+        self._id = N * N_X + Nc * N_V  # first increment row
+        # Each prediction step's input: v_j until the control horizon, then the last one held.
+        self._held = np.minimum(np.arange(N), Nc - 1)
+
+        # --- cost: P is constant (weights only); q changes with the reference and the previous input ---
+        self._w_stage = ts * np.concatenate((np.full(3, s.w_att), np.full(3, s.w_rate)))
+        term = lqr_cost_to_go(s) if s.terminal_cost else np.diag(self._w_stage[[0, 3]])
+        self.terminal_2x2 = term
+        self._w_term = np.zeros((N_X, N_X))
+        for axis in range(3):
+            idx = np.array((axis, 3 + axis))
+            self._w_term[np.ix_(idx, idx)] = term
+        multiplicity = np.bincount(self._held, minlength=Nc).astype(float)  # held input counted each step
+        self._w_accel = ts * s.w_accel * np.repeat(multiplicity, N_V)
+        self._w_jerk = s.w_jerk / ts
+        P = sp.lil_matrix((self.n_var, self.n_var))
+        for k in range(N - 1):
+            for i in range(N_X):
+                P[k * N_X + i, k * N_X + i] = 2.0 * self._w_stage[i]
+        last = (N - 1) * N_X
+        for i in range(N_X):
+            for j in range(i, N_X):
+                if self._w_term[i, j] != 0.0:
+                    P[last + i, last + j] = 2.0 * self._w_term[i, j]
+        for j in range(Nc):
+            for a in range(N_V):
+                col = self._iv + j * N_V + a
+                jerk_terms = 1.0 if j == Nc - 1 else 2.0  # (v_j - v_{j-1}) and (v_{j+1} - v_j)
+                P[col, col] = 2.0 * (self._w_accel[j * N_V + a] + jerk_terms * self._w_jerk)
+                if j > 0:
+                    P[col - N_V, col] = -2.0 * self._w_jerk
+        P_csc = sp.csc_matrix(sp.triu(P))
+
+        # --- constraints: dynamics (equalities), input bounds, input increments ---
+        pattern = _Pattern((self.n_con, self.n_var))
+        for k in range(N):
+            row = k * N_X
+            pattern.diagonal(row, k * N_X, N_X, _ONE)  # x_{k+1}
+            if k > 0:
+                prev = (k - 1) * N_X
+                pattern.diagonal(row, prev, 3, _MINUS_ONE)  # e_k, identity in Phi
+                pattern.block(row, prev + 3, _PHI_EW)
+                pattern.block(row + 3, prev + 3, _PHI_WW)
+            v = self._iv + int(self._held[k]) * N_V
+            pattern.block(row, v, _GAM_E)
+            pattern.block(row + 3, v, _GAM_W)
+        for j in range(Nc):
+            pattern.diagonal(self._ib + j * N_V, self._iv + j * N_V, N_V, _ONE)
+        for j in range(1, Nc):
+            row = self._id + (j - 1) * N_V
+            pattern.diagonal(row, self._iv + j * N_V, N_V, _ONE)
+            pattern.diagonal(row, self._iv + (j - 1) * N_V, N_V, _MINUS_ONE)
+        # Set up with a representative linearisation (a slow tumble of the thesis's stage): OSQP's scaling is
+        # computed from these values once; zeros would not matter to the pattern (the ids above fix it).
+        source = self._source(np.array((0.01, 0.02, 0.01)), np.array((3.8e5, 3.1e7, 3.1e7)))
+        A_csc, self._slots = pattern.csc(source)
+        self.nnz_P = int(P_csc.nnz)
+        self.nnz_A = int(A_csc.nnz)
+
+        self._solver = osqp.OSQP()
+        self._solver.setup(
+            P=P_csc,
+            q=np.zeros(self.n_var),
+            A=A_csc,
+            l=np.zeros(self.n_con),
+            u=np.zeros(self.n_con),
+            verbose=False,
+            warm_starting=True,
+            polishing=False,
+            eps_abs=s.eps_abs,
+            eps_rel=s.eps_rel,
+            max_iter=s.max_iter,
+            check_termination=s.check_termination,
+            time_limit=s.solve_budget_s,
+        )
+        self._l = np.zeros(self.n_con)
+        self._u = np.zeros(self.n_con)
+        self._q = np.zeros(self.n_var)
+        self._last_moment_n_m = np.zeros(3)
+        self._plan_x = np.zeros((N, N_X))
+        self._plan_v = np.zeros((Nc, N_V))
+        self._plan_inertia = np.ones(3)
+        self.solves = 0
+        self.fallbacks = 0
+        self.rejected = 0
+
+    # --- state ---------------------------------------------------------------------------------------
+    def reset(self) -> None:
+        """Forget the previous moment and the warm start (a new flight, or after the PID flew a while)."""
+        self._last_moment_n_m = np.zeros(3)
+        self._solver.warm_start(x=np.zeros(self.n_var), y=np.zeros(self.n_con))
+
+    def applied(self, moment_b_n_m: Sequence[float]) -> None:
+        """The moment actually applied this cycle (the PID's during a fallback): the next increment starts here."""
+        m = np.asarray(moment_b_n_m, dtype=float)
+        if m.shape == (3,) and np.all(np.isfinite(m)):
+            self._last_moment_n_m = m.copy()
+
+    @property
+    def prediction(self) -> tuple[np.ndarray, np.ndarray]:
+        """The last accepted plan: states (N, 6) at t + Ts .. t + N Ts, and moments (N, 3) from t to t + (N-1) Ts."""
+        return self._plan_x.copy(), self._plan_v[self._held] * self._plan_inertia
+
+    # --- the QP's values -------------------------------------------------------------------------------
+    @staticmethod
+    def _linearise(omega: np.ndarray, inertia: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """K = J / I and c0 = w0 x I w0 (module docstring)."""
+        h = inertia * omega
+        J = _skew(omega) * inertia[None, :] - _skew(h)
+        c0 = np.cross(omega, h)
+        return J / inertia[:, None], c0
+
+    def _source(self, omega: np.ndarray, inertia: np.ndarray) -> np.ndarray:
+        K, _ = self._linearise(omega, inertia)
+        E, F1, F2 = _discretise(K, self.settings.sample_time_s)
+        return np.concatenate(((1.0, -1.0), F1.ravel(), (-E).ravel(), F2.ravel(), (-F1).ravel()))
+
+    def _parse(
+        self,
+        q: Quat,
+        omega_b_rad_s: Sequence[float] | np.ndarray,
+        x_des_ned: Vec3,
+        inertia_kg_m2: tuple[float, float, float],
+        moment_limit_b_n_m: tuple[float, float, float],
+        moment_rate_limit_b_n_m_s: tuple[float, float, float] | None,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+        """The inputs as arrays, or None when any is non-finite or out of its domain (limits may be +inf)."""
+        try:
+            quat = np.asarray(q, dtype=float)
+            omega = np.asarray(omega_b_rad_s, dtype=float)
+            x_des = np.asarray(x_des_ned, dtype=float)
+            inertia = np.asarray(inertia_kg_m2, dtype=float)
+            limit = np.asarray(moment_limit_b_n_m, dtype=float)
+            rate = np.full(3, math.inf) if moment_rate_limit_b_n_m_s is None else np.asarray(moment_rate_limit_b_n_m_s)
+            rate = rate.astype(float)
+        except (TypeError, ValueError):
+            return None
+        shapes = (quat.shape, omega.shape, x_des.shape, inertia.shape, limit.shape, rate.shape)
+        if shapes != ((4,), (3,), (3,), (3,), (3,), (3,)):
+            return None
+        if not (np.all(np.isfinite(quat)) and np.all(np.isfinite(omega)) and np.all(np.isfinite(x_des))):
+            return None
+        if not (np.all(np.isfinite(inertia)) and np.all(inertia > 0.0)):
+            return None
+        if np.any(np.isnan(limit)) or np.any(limit < 0.0) or np.any(np.isnan(rate)) or np.any(rate <= 0.0):
+            return None
+        q_norm = float(np.linalg.norm(quat))
+        x_norm = float(np.linalg.norm(x_des))
+        if q_norm < 1e-9 or x_norm < 1e-9:
+            return None
+        qn = quat / q_norm
+        R = np.array(rotation_matrix((float(qn[0]), float(qn[1]), float(qn[2]), float(qn[3]))))
+        # Infinite limits become OSQP's infinity (1e30) through the bounds; inf / I stays inf.
+        return R, omega, x_des / x_norm, inertia, limit / inertia, rate * self.settings.sample_time_s / inertia
+
+    def _ahead_ok(self, ahead: np.ndarray) -> bool:
+        if ahead.ndim != 2 or ahead.shape[1] != 3 or len(ahead) == 0 or not np.all(np.isfinite(ahead)):
+            return False
+        return bool(np.all(np.linalg.norm(ahead, axis=1) > 1e-9))
+
+    # --- the call ------------------------------------------------------------------------------------
+    def update(
+        self,
+        q: Quat,
+        omega_b_rad_s: Sequence[float] | np.ndarray,
+        x_des_ned: Vec3,
+        inertia_kg_m2: tuple[float, float, float],
+        moment_limit_b_n_m: tuple[float, float, float],
+        moment_rate_limit_b_n_m_s: tuple[float, float, float] | None = None,
+        disturbance_b_n_m: Sequence[float] | np.ndarray | None = None,
+        x_des_ahead_ned: Sequence[Vec3] | np.ndarray | None = None,
+    ) -> MpcOutput:
+        """One solve. x_des_ahead_ned: the setpoints at t + Ts, t + 2 Ts, ... (the last held if fewer than N);
+        limits may be inf (unconstrained); the disturbance is the moment the vehicle feels beyond M (body)."""
+        s = self.settings
+        N, Nc, ts = s.horizon, s.control_horizon, s.sample_time_s
+        parsed = self._parse(q, omega_b_rad_s, x_des_ned, inertia_kg_m2, moment_limit_b_n_m, moment_rate_limit_b_n_m_s)
+        disturbance = np.zeros(3) if disturbance_b_n_m is None else np.asarray(disturbance_b_n_m, dtype=float)
+        ahead = None if x_des_ahead_ned is None else np.asarray(x_des_ahead_ned, dtype=float)
+        if (
+            parsed is None
+            or disturbance.shape != (3,)
+            or not np.all(np.isfinite(disturbance))
+            or (ahead is not None and not self._ahead_ok(ahead))
+        ):
+            self.rejected += 1
+            return MpcOutput((0.0, 0.0, 0.0), math.nan, math.nan, 0.0, 0, "rejected", False, False)
+        R, omega, x0_des, inertia, v_max, dv_max = parsed
+
+        # Reference: errors to the setpoints at t + k Ts, k = 0..N, all at the current attitude.
+        setpoints = np.empty((N + 1, 3))
+        setpoints[0] = x0_des
+        if ahead is None:
+            setpoints[1:] = x0_des
+        else:
+            count = min(len(ahead), N)
+            setpoints[1 : count + 1] = ahead[:count]
+            setpoints[count + 1 :] = ahead[count - 1]
+        E = pointing_errors_b(R, setpoints)
+        dE = np.diff(E, axis=0)  # (N, 3): the setpoint's motion over each step
+        w_ref = np.empty((N, 3))  # at the states x_1..x_N: central difference, backward at the end
+        w_ref[: N - 1] = (E[2:] - E[:-2]) / (2.0 * ts)
+        w_ref[N - 1] = dE[N - 1] / ts
+
+        # Linearisation about the current rate, with the known disturbance.
+        K, c0 = self._linearise(omega, inertia)
+        Ed, F1, F2 = _discretise(K, ts)
+        f = (disturbance + c0) / inertia
+        v_eq = (c0 - disturbance) / inertia
+        source = np.concatenate(((1.0, -1.0), F1.ravel(), (-Ed).ravel(), F2.ravel(), (-F1).ravel()))
+        gamma = np.concatenate((-F2 @ f, F1 @ f))  # the constant input f over one step
+
+        # Dynamics rows: x_{k+1} - Phi x_k - Gamma v = gamma + (dE_k, 0); x_0 moves to the right-hand side.
+        b = np.tile(gamma, N).reshape(N, N_X)
+        b[:, _E] += dE
+        x0 = np.concatenate((E[0], omega))
+        b[0, _E] += x0[_E] - F1 @ omega
+        b[0, _W] += Ed @ omega
+        eq = b.ravel()
+        lo, hi = self._l, self._u
+        lo[: N * N_X] = eq
+        hi[: N * N_X] = eq
+        # Input bounds; the first intersected with the increment from the previous moment (clipped into the
+        # new bounds: always feasible).
+        v_prev = np.clip(self._last_moment_n_m / inertia, -v_max, v_max)
+        lo[self._ib : self._id] = np.tile(-v_max, Nc)
+        hi[self._ib : self._id] = np.tile(v_max, Nc)
+        first_lo = np.maximum(-v_max, v_prev - dv_max)
+        first_hi = np.minimum(v_max, v_prev + dv_max)
+        lo[self._ib : self._ib + 3] = first_lo
+        hi[self._ib : self._ib + 3] = first_hi
+        lo[self._id :] = np.tile(-dv_max, Nc - 1)
+        hi[self._id :] = np.tile(dv_max, Nc - 1)
+
+        # Linear cost: rate reference, input about v_eq, first increment from v_prev.
+        qv = self._q
+        r = np.zeros((N, N_X))
+        r[:, _W] = w_ref
+        qx = -2.0 * r * self._w_stage
+        qx[N - 1] = -2.0 * self._w_term @ r[N - 1]
+        qv[: self._iv] = qx.ravel()
+        qv[self._iv :] = -2.0 * self._w_accel * np.tile(v_eq, Nc)
+        qv[self._iv : self._iv + 3] -= 2.0 * self._w_jerk * v_prev
+
+        self._solver.update(Ax=source[self._slots], q=qv, l=lo, u=hi)
+        result = self._solver.solve(raise_error=False)
+        info = result.info
+        self.solves += 1
+        x = result.x
+        accepted = (
+            (info.status_val == _SOLVED or (info.status_val == _SOLVED_INACCURATE and info.prim_res <= s.max_prim_res))
+            and info.run_time <= s.solve_budget_s
+            and x is not None
+            and bool(np.all(np.isfinite(x)))
+        )
+        pointing = float(np.linalg.norm(E[0]))
+        if not accepted:
+            self.fallbacks += 1
+            self._solver.warm_start(x=np.zeros(self.n_var), y=np.zeros(self.n_con))  # no failed iterate reused
+            return MpcOutput(
+                (0.0, 0.0, 0.0), pointing, math.nan, float(info.run_time), int(info.iter), str(info.status), True, True
+            )
+        # ADMM meets the bounds to its tolerance only: the moment sent is clipped exactly.
+        v0 = np.clip(x[self._iv : self._iv + 3], first_lo, first_hi)
+        moment = inertia * v0
+        self._last_moment_n_m = moment
+        self._plan_x = x[: self._iv].reshape(N, N_X).copy()
+        self._plan_v = x[self._iv :].reshape(Nc, N_V).copy()
+        self._plan_inertia = inertia.copy()
+        return MpcOutput(
+            (float(moment[0]), float(moment[1]), float(moment[2])),
+            pointing,
+            float(np.linalg.norm(self._plan_x[N - 1, _E])),
+            float(info.run_time),
+            int(info.iter),
+            str(info.status),
+            False,
+            True,
+        )

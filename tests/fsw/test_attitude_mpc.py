@@ -1,0 +1,525 @@
+"""AttitudeMpc on its own: the QP against a closed form, its constraints, closed loops on a rigid body, the
+fallback and the refusal of non-finite input.
+
+Timing is not tested here (benchmarks/bench_mpc.py measures it): except in the fallback tests, the settings
+give the solver a generous time budget so a loaded machine cannot turn a correct solve into a fallback.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+
+from booster.frames import Quat, Vec3, quat_from_euler_rad, quat_multiply, thesis_pitch_rad
+from fsw.attitude_mpc import THESIS_SETTINGS, AttitudeMpc, MpcSettings, pointing_errors_b
+from fsw.control import DisturbanceObserver, pointing_error_b
+from fsw.vehicle_model import VehicleModel
+from tests.conftest import make_mission
+
+NON_FINITE = (math.nan, math.inf, -math.inf)
+# A generous budget and iteration bound: these tests are about the answer, not the clock.
+OURS = replace(MpcSettings(), solve_budget_s=1.0, max_iter=4000)
+THESIS = replace(THESIS_SETTINGS, solve_budget_s=1.0, max_iter=4000)
+# Gimbal authority of the full stage, order of magnitude: 3 x 854 kN x sin(10 deg) x ~16 m = 7e6 N m.
+GIMBAL_LIMIT_N_M = 1.0e7
+GIMBAL_RATE_N_M_S = 2.0e7
+
+
+@pytest.fixture(scope="module")
+def inertia() -> tuple[float, float, float]:
+    """The thesis's stage at m0 = 228 t (errata, eq. 39): Ixx 3.8e5, Iyy = Izz 3.1e7 kg m2."""
+    return VehicleModel(make_mission("thesis_pitch")).inertia_kg_m2(228_000.0)
+
+
+def pitch_axis(theta_rad: float) -> Vec3:
+    """The stage axis at the thesis's pitch theta in the north-down plane."""
+    return math.cos(theta_rad), 0.0, -math.sin(theta_rad)
+
+
+def pitch_quat(theta_rad: float) -> Quat:
+    return quat_from_euler_rad(0.0, theta_rad, 0.0)
+
+
+class RigidBody:
+    """Euler's equations and quaternion kinematics, RK4: the truth the closed-loop tests fly against."""
+
+    def __init__(self, q: Quat, omega_b_rad_s: np.ndarray, inertia_kg_m2: tuple[float, float, float]) -> None:
+        self.q = np.array(q, dtype=float)
+        self.omega = np.array(omega_b_rad_s, dtype=float)
+        self.inertia_kg_m2 = inertia_kg_m2
+        self.inertia = np.array(inertia_kg_m2)
+
+    def _derivative(self, q: np.ndarray, w: np.ndarray, moment: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        q_dot = 0.5 * np.array(quat_multiply((q[0], q[1], q[2], q[3]), (0.0, w[0], w[1], w[2])))
+        w_dot = (moment - np.cross(w, self.inertia * w)) / self.inertia
+        return q_dot, w_dot
+
+    def step(self, moment_b_n_m: np.ndarray, dt: float) -> None:
+        q, w = self.q, self.omega
+        k1 = self._derivative(q, w, moment_b_n_m)
+        k2 = self._derivative(q + 0.5 * dt * k1[0], w + 0.5 * dt * k1[1], moment_b_n_m)
+        k3 = self._derivative(q + 0.5 * dt * k2[0], w + 0.5 * dt * k2[1], moment_b_n_m)
+        k4 = self._derivative(q + dt * k3[0], w + dt * k3[1], moment_b_n_m)
+        q = q + dt / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
+        self.omega = w + dt / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
+        self.q = q / np.linalg.norm(q)
+
+    @property
+    def quat(self) -> Quat:
+        return float(self.q[0]), float(self.q[1]), float(self.q[2]), float(self.q[3])
+
+    @property
+    def pitch_rad(self) -> float:
+        return thesis_pitch_rad(self.quat, 0.0)
+
+
+# --- the reference's pointing errors ------------------------------------------------------------------
+@st.composite
+def unit_quats(draw: st.DrawFn) -> Quat:
+    c = np.array(draw(st.tuples(*[st.floats(-1.0, 1.0)] * 4)))
+    n = float(np.linalg.norm(c))
+    assume(n > 0.1)
+    c /= n
+    return float(c[0]), float(c[1]), float(c[2]), float(c[3])
+
+
+@st.composite
+def directions(draw: st.DrawFn) -> Vec3:
+    c = np.array(draw(st.tuples(*[st.floats(-1.0, 1.0)] * 3)))
+    assume(float(np.linalg.norm(c)) > 0.1)
+    c *= draw(st.floats(0.01, 100.0))
+    return float(c[0]), float(c[1]), float(c[2])
+
+
+@given(q=unit_quats(), targets=st.lists(directions(), min_size=1, max_size=5))
+def test_vectorised_pointing_errors_match_the_pid_controllers(q: Quat, targets: list[Vec3]) -> None:
+    """The MPC and the PID must measure the same error, or switching between them would kick the stage."""
+    from booster.frames import rotation_matrix
+
+    got = pointing_errors_b(np.array(rotation_matrix(q)), np.array(targets))
+    for row, target in zip(got, targets, strict=True):
+        expected, _ = pointing_error_b(q, target)
+        np.testing.assert_allclose(row, expected, atol=1e-9)
+
+
+# --- the QP against a closed form ---------------------------------------------------------------------
+def riccati_by_iteration(a: np.ndarray, b: np.ndarray, q: np.ndarray, r: float) -> np.ndarray:
+    """Value iteration of the discrete Riccati recursion, independent of scipy's DARE solver."""
+    p = q.copy()
+    for _ in range(200_000):
+        k = (b.T @ p @ a) / (r + float((b.T @ p @ b)[0, 0]))
+        nxt = q + a.T @ p @ a - a.T @ p @ b @ k
+        if np.max(np.abs(nxt - p)) < 1e-13 * np.max(np.abs(p)):
+            return nxt
+        p = nxt
+    raise AssertionError("Riccati iteration did not converge")
+
+
+def condensed_optimum(s: MpcSettings, e0: float, w0: float, v_prev: float, f: float) -> tuple[np.ndarray, np.ndarray]:
+    """One axis, exact double integrator x+ = A x + B (v + f): the optimal inputs v_0..v_{Nc-1} from the
+    normal equations of the same cost written as a function of the inputs alone, and the predicted states."""
+    N, Nc, ts = s.horizon, s.control_horizon, s.sample_time_s
+    a = np.array(((1.0, -ts), (0.0, 1.0)))
+    b = np.array(((-0.5 * ts * ts,), (ts,)))
+    q_stage = ts * np.diag((s.w_att, s.w_rate))
+    q_term = riccati_by_iteration(a, b, q_stage, ts * s.w_accel) if s.terminal_cost else q_stage
+    held = [min(k, Nc - 1) for k in range(N)]
+    # x_k = c_k + S_k v, k = 1..N
+    c = np.zeros((N + 1, 2))
+    S = np.zeros((N + 1, 2, Nc))
+    c[0] = (e0, w0)
+    for k in range(N):
+        c[k + 1] = a @ c[k] + b[:, 0] * f
+        S[k + 1] = a @ S[k]
+        S[k + 1][:, held[k]] += b[:, 0]
+    H = np.zeros((Nc, Nc))
+    g = np.zeros(Nc)
+    for k in range(1, N + 1):
+        weight = q_term if k == N else q_stage
+        H += S[k].T @ weight @ S[k]
+        g += S[k].T @ weight @ c[k]
+    v_eq = -f  # holds the rate against the disturbance (no gyroscopic term on this axis)
+    for k in range(N):
+        e = np.zeros(Nc)
+        e[held[k]] = 1.0
+        H += ts * s.w_accel * np.outer(e, e)
+        g -= ts * s.w_accel * e * v_eq
+    for j in range(Nc):
+        d = np.zeros(Nc)
+        d[j] = 1.0
+        if j > 0:
+            d[j - 1] = -1.0
+        H += s.w_jerk / ts * np.outer(d, d)
+        if j == 0:
+            g -= s.w_jerk / ts * d * v_prev
+    v = np.linalg.solve(H, -g)
+    states = np.array([c[k] + S[k] @ v for k in range(1, N + 1)])
+    return v, states
+
+
+@pytest.mark.parametrize(
+    ("horizon", "control_horizon", "terminal"), [(2, 2, False), (3, 2, False), (3, 1, True), (3, 3, True)]
+)
+def test_qp_reproduces_the_hand_checked_double_integrator(horizon: int, control_horizon: int, terminal: bool) -> None:
+    """Pitch only, no gyroscopic coupling (a pitch rate about an axisymmetric body has none on pitch), limits far
+    away: the unconstrained optimum in closed form. OSQP stops when its residuals are below
+    eps_abs + eps_rel * scale; at 1e-10 the solution error is of that order divided by the smallest curvature
+    of the cost (~1e-4 here), so 1e-5 relative on the inputs is a tolerance with margin, not a fit."""
+    s = replace(
+        OURS,
+        sample_time_s=0.1,
+        horizon=horizon,
+        control_horizon=control_horizon,
+        terminal_cost=terminal,
+        w_att=3.0,
+        w_rate=0.5,
+        w_accel=0.2,
+        w_jerk=0.05,
+        eps_abs=1e-10,
+        eps_rel=1e-10,
+        max_iter=100_000,
+    )
+    inertia = (2.0, 5.0, 5.0)
+    e0, w0, m_prev, d = 0.3, -0.2, 1.5, 0.7  # rad, rad/s, N m, N m (pitch)
+    mpc = AttitudeMpc(s)
+    mpc.applied((0.0, m_prev, 0.0))
+    out = mpc.update(pitch_quat(0.0), (0.0, w0, 0.0), pitch_axis(e0), inertia, (1e9,) * 3, None, (0.0, d, 0.0))
+    assert out.valid and not out.fallback and out.status == "solved"
+    v, states = condensed_optimum(s, e0, w0, m_prev / inertia[1], d / inertia[1])
+    plan_x, plan_m = mpc.prediction
+    held = [min(k, control_horizon - 1) for k in range(horizon)]
+    np.testing.assert_allclose(plan_m[:, 1] / inertia[1], v[held], rtol=1e-5, atol=1e-7)
+    np.testing.assert_allclose(out.moment_b_n_m[1], inertia[1] * v[0], rtol=1e-5)
+    np.testing.assert_allclose(plan_x[:, [1, 4]], states, rtol=1e-5, atol=1e-7)
+    # Roll and yaw start at rest with nothing to correct: they stay at zero.
+    np.testing.assert_allclose(plan_m[:, [0, 2]], 0.0, atol=1e-6)
+
+
+def test_the_terminal_weight_is_the_riccati_cost_to_go() -> None:
+    s = OURS
+    ts = s.sample_time_s
+    a = np.array(((1.0, -ts), (0.0, 1.0)))
+    b = np.array(((-0.5 * ts * ts,), (ts,)))
+    expected = riccati_by_iteration(a, b, ts * np.diag((s.w_att, s.w_rate)), ts * s.w_accel)
+    np.testing.assert_allclose(AttitudeMpc(s).terminal_2x2, expected, rtol=1e-8)
+
+
+# --- constraints on every solution --------------------------------------------------------------------
+limits = st.tuples(*[st.floats(1e3, 1e8)] * 3)
+rate_limits = st.one_of(st.none(), st.tuples(*[st.floats(1e4, 1e9)] * 3))
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    q=unit_quats(),
+    omega=st.tuples(*[st.floats(-0.3, 0.3)] * 3),
+    target=directions(),
+    limit=limits,
+    rate=rate_limits,
+    previous=st.tuples(*[st.floats(-2.0, 2.0)] * 3),
+    disturbance=st.tuples(*[st.floats(-1e6, 1e6)] * 3),
+    thesis=st.booleans(),
+)
+def test_constraints_hold_on_every_solution(
+    inertia: tuple[float, float, float],
+    q: Quat,
+    omega: Vec3,
+    target: Vec3,
+    limit: Vec3,
+    rate: Vec3 | None,
+    previous: Vec3,
+    disturbance: Vec3,
+    thesis: bool,
+) -> None:
+    """Random states, setpoints, authorities and previous moments (up to twice the new authority: it shrank).
+    The moment sent respects the bounds exactly (it is clipped into them); the whole plan respects them to
+    OSQP's primal tolerance, eps_abs + eps_rel * (the largest term of the row), times 10 for margin."""
+    s = THESIS if thesis else OURS
+    mpc = AttitudeMpc(s)
+    lim = np.array(limit)
+    prev = np.array(previous) * lim
+    mpc.applied(tuple(prev))
+    out = mpc.update(q, omega, target, inertia, limit, rate, disturbance)
+    assert out.valid
+    assert not out.fallback, out.status
+    m = np.array(out.moment_b_n_m)
+    ts = s.sample_time_s
+    step = np.full(3, math.inf) if rate is None else np.array(rate) * ts
+    assert np.all(np.abs(m) <= lim * (1.0 + 1e-12))
+    prev_reachable = np.clip(prev, -lim, lim)  # the old moment, as far as the new authority allows
+    assert np.all(np.abs(m - prev_reachable) <= step * (1.0 + 1e-12) + 1e-9 * lim)
+
+    _, plan = mpc.prediction
+    inertia_axes = np.array(inertia)
+    v, v_max, dv_max = plan / inertia_axes, lim / inertia_axes, step / inertia_axes
+    tol = 10.0 * (s.eps_abs + s.eps_rel * np.maximum(v_max, np.max(np.abs(v))))
+    assert np.all(np.abs(v) <= v_max + tol)
+    increments = np.diff(np.vstack((prev_reachable / inertia_axes, v)), axis=0)
+    assert np.all(np.abs(increments) <= dv_max + tol)
+
+
+# --- closed loops on the rigid body ---------------------------------------------------------------------
+def fly(
+    mpc: AttitudeMpc,
+    body: RigidBody,
+    setpoint_rad: Callable[[float], float],
+    duration_s: float,
+    disturbance_b_n_m: np.ndarray,
+    feed: str,
+    ahead: bool = False,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The MPC every Ts (the moment held between), the body integrated in five RK4 substeps. feed: "none", "truth"
+    (the disturbance given exactly) or "observer" (fsw.control.DisturbanceObserver's estimate)."""
+    ts = mpc.settings.sample_time_s
+    substeps = 5
+    observer = DisturbanceObserver(tau_s=0.3)
+    t_s, pitch, reference = [], [], []
+    estimate = np.zeros(3)
+    for k in range(round(duration_s / ts)):
+        t = k * ts
+        if feed == "observer":
+            estimate = observer.update(body.omega, body.inertia_kg_m2, ts)
+        elif feed == "truth":
+            estimate = disturbance_b_n_m
+        future = [pitch_axis(setpoint_rad(t + j * ts)) for j in range(1, mpc.settings.horizon + 1)]
+        out = mpc.update(
+            body.quat,
+            body.omega,
+            pitch_axis(setpoint_rad(t)),
+            body.inertia_kg_m2,
+            (GIMBAL_LIMIT_N_M,) * 3,
+            (GIMBAL_RATE_N_M_S,) * 3,
+            estimate,
+            future if ahead else None,
+        )
+        assert out.valid and not out.fallback, out.status
+        moment = np.array(out.moment_b_n_m)
+        observer.applied(moment)
+        for _ in range(substeps):
+            body.step(moment + disturbance_b_n_m, ts / substeps)
+        t_s.append(t + ts)
+        pitch.append(body.pitch_rad)
+        reference.append(setpoint_rad(t + ts))
+    return np.array(t_s), np.array(pitch) - np.array(reference)
+
+
+@pytest.mark.parametrize(("name", "s", "overshoot_deg"), [("ours", OURS, 0.1), ("thesis", THESIS, 0.35)])
+def test_a_pitch_step_converges_without_overshoot(
+    inertia: tuple[float, float, float], name: str, s: MpcSettings, overshoot_deg: float
+) -> None:
+    """45 to 50 deg with the gimbal's authority: settles within 5 s, overshoot at most 2 % (ours) / 7 %
+    (thesis horizons: 0.5 s of look-ahead and no terminal cost)."""
+    start, target = math.radians(45.0), math.radians(50.0)
+    body = RigidBody(pitch_quat(start), np.zeros(3), inertia)
+    t, error = fly(AttitudeMpc(s), body, lambda _t: target, 10.0, np.zeros(3), "none")
+    assert np.max(error) <= math.radians(overshoot_deg), f"{name}: overshoot {math.degrees(np.max(error)):.3f} deg"
+    assert np.all(np.abs(error[t >= 5.0]) < math.radians(0.02))
+    assert abs(error[-1]) < math.radians(1e-4)
+
+
+@pytest.mark.parametrize("feed", ["truth", "observer"])
+def test_a_constant_disturbance_is_rejected_when_fed_in(inertia: tuple[float, float, float], feed: str) -> None:
+    """1e6 N m on pitch (the issue's upper test level), the stage holding 90 deg: no steady error when the MPC
+    knows the disturbance, exactly or through the observer; without it, the weights leave a visible offset."""
+    hold = math.radians(90.0)
+    d = np.array((0.0, 1.0e6, 0.0))
+    fed_body = RigidBody(pitch_quat(hold), np.zeros(3), inertia)
+    _, fed = fly(AttitudeMpc(OURS), fed_body, lambda _t: hold, 10.0, d, feed)
+    blind_body = RigidBody(pitch_quat(hold), np.zeros(3), inertia)
+    _, blind = fly(AttitudeMpc(OURS), blind_body, lambda _t: hold, 10.0, d, "none")
+    assert abs(fed[-1]) < math.radians(1e-3)
+    assert abs(blind[-1]) > math.radians(0.05)  # the test can fail: without the feed the offset is there
+
+
+def ramp_profile(t_s: float) -> float:
+    """Ramp 45 -> 130 deg at 5 deg/s, hold 3 s, ramp down to 90 deg: the thesis's setpoint shape, shortened
+    (benchmarks/bench_mpc.py flies the whole 45 -> 175 -> 90 deg profile)."""
+    up_end = 17.0
+    if t_s < up_end:
+        return math.radians(45.0 + 5.0 * t_s)
+    if t_s < up_end + 3.0:
+        return math.radians(130.0)
+    return math.radians(max(90.0, 130.0 - 5.0 * (t_s - up_end - 3.0)))
+
+
+def test_the_setpoint_sequence_anticipates_the_ramps(inertia: tuple[float, float, float]) -> None:
+    """With the future setpoints the ramps and their corners are tracked far better than from the current
+    setpoint alone (which lags a ramp by rate x K_w / K_e, 2.5 deg at 5 deg/s). Scored after the start-up (the
+    stage starts at rest under a moving setpoint and needs 0.5 s of moment rate to reach full authority); the
+    corners then cost what the authority allows: stopping 5 deg/s at 0.3 rad/s2 cannot be done in no time."""
+    mean_deg, max_deg = {}, {}
+    for ahead in (False, True):
+        body = RigidBody(pitch_quat(ramp_profile(0.0)), np.zeros(3), inertia)
+        t, error = fly(AttitudeMpc(OURS), body, ramp_profile, 30.0, np.zeros(3), "none", ahead)
+        scored = np.degrees(np.abs(error[t >= 3.0]))
+        mean_deg[ahead], max_deg[ahead] = float(np.mean(scored)), float(np.max(scored))
+    assert mean_deg[True] < 0.05 * mean_deg[False]
+    assert max_deg[True] < 0.2 * max_deg[False]
+    assert mean_deg[True] < 0.05  # measured 0.014 deg (the thesis's MPC: 0.078 mean, 0.412 max)
+    assert max_deg[True] < 0.5  # measured 0.34 deg, at the last corner
+
+
+def test_one_step_prediction_matches_the_rigid_body(inertia: tuple[float, float, float]) -> None:
+    """A tumbling stage (rates on every axis: gyroscopic coupling): the plan's first state against the truth
+    integrated over Ts under the same moment. The linearisation's error is second order in the rate change."""
+    s = OURS
+    q = quat_from_euler_rad(0.1, 0.6, -0.2)
+    omega = np.array((0.3, 0.05, -0.04))
+    d = np.array((2e4, -3e5, 1e5))
+    mpc = AttitudeMpc(s)
+    out = mpc.update(q, omega, (0.0, 0.6, -0.8), inertia, (GIMBAL_LIMIT_N_M,) * 3, None, d)
+    assert out.valid and not out.fallback
+    plan_x, plan_m = mpc.prediction
+    body = RigidBody(q, omega, inertia)
+    for _ in range(100):
+        body.step(plan_m[0] + d, s.sample_time_s / 100)
+    change = float(np.linalg.norm(body.omega - omega))
+    assert change > 1e-4  # something happened
+    np.testing.assert_allclose(plan_x[0, 3:], body.omega, atol=0.01 * change)
+
+
+# --- fallback and refusal -----------------------------------------------------------------------------
+def test_fallback_when_the_solver_cannot_converge(inertia: tuple[float, float, float]) -> None:
+    """One ADMM iteration towards a 1e-12 tolerance cannot converge: the output says so and holds no moment."""
+    mpc = AttitudeMpc(replace(MpcSettings(), max_iter=1, eps_abs=1e-12, eps_rel=1e-12, check_termination=1))
+    out = mpc.update(pitch_quat(0.5), (0.0, 0.1, 0.0), pitch_axis(0.8), inertia, (GIMBAL_LIMIT_N_M,) * 3)
+    assert out.fallback and out.valid
+    assert out.status == "maximum iterations reached"
+    assert out.moment_b_n_m == (0.0, 0.0, 0.0)
+    assert (mpc.fallbacks, mpc.solves) == (1, 1)
+
+
+def test_fallback_when_the_solve_runs_late(inertia: tuple[float, float, float]) -> None:
+    """A budget no solve can meet: late is as bad as failed."""
+    mpc = AttitudeMpc(replace(MpcSettings(), solve_budget_s=1e-9))
+    for _ in range(3):
+        out = mpc.update(pitch_quat(0.5), (0.0, 0.1, 0.0), pitch_axis(0.8), inertia, (GIMBAL_LIMIT_N_M,) * 3)
+        assert out.fallback and out.moment_b_n_m == (0.0, 0.0, 0.0)
+        assert out.solve_time_s > 1e-9
+    assert mpc.fallbacks == 3
+
+
+def test_a_good_solve_follows_a_fallback(inertia: tuple[float, float, float]) -> None:
+    """After a failure the warm start is cleared; the PID's moment, reported through applied(), is where the
+    next increment starts from."""
+    mpc = AttitudeMpc(replace(OURS, max_iter=4000))
+    mpc.applied((0.0, 3e6, 0.0))
+    out = mpc.update(
+        pitch_quat(0.5), (0.0, 0.0, 0.0), pitch_axis(0.5), inertia, (GIMBAL_LIMIT_N_M,) * 3, (1e6, 1e6, 1e6)
+    )
+    assert not out.fallback
+    assert abs(out.moment_b_n_m[1] - 3e6) <= 1e6 * OURS.sample_time_s * (1.0 + 1e-12)
+
+
+def _good_args(inertia: tuple[float, float, float]) -> dict[str, object]:
+    return {
+        "q": pitch_quat(0.5),
+        "omega_b_rad_s": (0.0, 0.01, 0.0),
+        "x_des_ned": pitch_axis(0.6),
+        "inertia_kg_m2": inertia,
+        "moment_limit_b_n_m": (GIMBAL_LIMIT_N_M,) * 3,
+        "moment_rate_limit_b_n_m_s": (GIMBAL_RATE_N_M_S,) * 3,
+        "disturbance_b_n_m": (0.0, 1e4, 0.0),
+        "x_des_ahead_ned": [pitch_axis(0.6)] * 3,
+    }
+
+
+@pytest.mark.parametrize("bad", NON_FINITE)
+@pytest.mark.parametrize(
+    ("name", "index"),
+    [
+        ("q", 0),
+        ("omega_b_rad_s", 1),
+        ("x_des_ned", 2),
+        ("inertia_kg_m2", 1),
+        ("moment_limit_b_n_m", 0),
+        ("moment_rate_limit_b_n_m_s", 2),
+        ("disturbance_b_n_m", 1),
+        ("x_des_ahead_ned", 1),
+    ],
+)
+def test_non_finite_input_gives_zero_moment_and_a_flag(
+    inertia: tuple[float, float, float], name: str, index: int, bad: float
+) -> None:
+    args = _good_args(inertia)
+    if name in ("moment_limit_b_n_m", "moment_rate_limit_b_n_m_s") and bad == math.inf:
+        return  # an infinite limit is a legal "unconstrained"
+    if name == "x_des_ahead_ned":
+        seq = [list(v) for v in args[name]]  # type: ignore[attr-defined]
+        seq[1][index] = bad
+        args[name] = seq
+    else:
+        values = list(args[name])  # type: ignore[call-overload]
+        values[index] = bad
+        args[name] = tuple(values)
+    mpc = AttitudeMpc(OURS)
+    out = mpc.update(**args)  # type: ignore[arg-type]
+    assert not out.valid and not out.fallback
+    assert out.moment_b_n_m == (0.0, 0.0, 0.0)
+    assert out.status == "rejected"
+    assert mpc.rejected == 1 and mpc.solves == 0
+
+
+@pytest.mark.parametrize(
+    ("name", "value"),
+    [
+        ("x_des_ned", (0.0, 0.0, 0.0)),
+        ("q", (0.0, 0.0, 0.0, 0.0)),
+        ("inertia_kg_m2", (3.8e5, 0.0, 3.1e7)),
+        ("moment_limit_b_n_m", (1e7, -1.0, 1e7)),
+        ("moment_rate_limit_b_n_m_s", (1e7, 0.0, 1e7)),
+        ("omega_b_rad_s", (0.0, 1.0)),
+        ("x_des_ahead_ned", []),
+    ],
+)
+def test_out_of_domain_input_is_refused(inertia: tuple[float, float, float], name: str, value: object) -> None:
+    args = _good_args(inertia)
+    args[name] = value
+    out = AttitudeMpc(OURS).update(**args)  # type: ignore[arg-type]
+    assert not out.valid and out.moment_b_n_m == (0.0, 0.0, 0.0)
+
+
+def test_a_refused_call_does_not_disturb_the_next(inertia: tuple[float, float, float]) -> None:
+    mpc = AttitudeMpc(OURS)
+    args = _good_args(inertia)
+    first = mpc.update(**args)  # type: ignore[arg-type]
+    mpc.update(**{**args, "omega_b_rad_s": (math.nan, 0.0, 0.0)})  # type: ignore[arg-type]
+    again = AttitudeMpc(OURS)
+    again.update(**args)  # type: ignore[arg-type]
+    np.testing.assert_allclose(
+        mpc.update(**args).moment_b_n_m,  # type: ignore[arg-type]
+        again.update(**args).moment_b_n_m,  # type: ignore[arg-type]
+        rtol=1e-6,
+        atol=1.0,
+    )
+    assert first.valid
+
+
+@pytest.mark.parametrize(
+    "changes",
+    [
+        {"horizon": 0},
+        {"control_horizon": 0},
+        {"horizon": 3, "control_horizon": 4},
+        {"sample_time_s": 0.0},
+        {"w_att": -1.0},
+        {"w_accel": 0.0, "w_jerk": 0.0},
+        {"w_accel": 0.0, "terminal_cost": True},
+        {"max_iter": 0},
+    ],
+)
+def test_settings_out_of_range_are_refused(changes: dict[str, object]) -> None:
+    with pytest.raises(ValueError):
+        replace(MpcSettings(), **changes)  # type: ignore[arg-type]
+
+
+def test_sizes_follow_the_horizons() -> None:
+    mpc = AttitudeMpc(MpcSettings(horizon=20, control_horizon=4))
+    assert mpc.n_var == 20 * 6 + 4 * 3
+    assert mpc.n_con == 20 * 6 + 4 * 3 + 3 * 3
