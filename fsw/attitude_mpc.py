@@ -50,6 +50,7 @@ import scipy.linalg
 import scipy.sparse as sp
 
 from booster.frames import Quat, Vec3, rotation_matrix
+from fsw.control import cross3
 
 _SOLVED = int(osqp.SolverStatus.OSQP_SOLVED)
 _SOLVED_INACCURATE = int(osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
@@ -75,9 +76,12 @@ class MpcSettings:
     eps_abs: float = 1e-5
     eps_rel: float = 1e-5
     max_iter: int = 200  # warm-started it needs a few tens; a bound keeps a bad call from running on
-    check_termination: int = 5  # OSQP's default 25 would make every solve take at least 25 iterations
+    check_termination: int = 1  # residuals every iteration: cheap at this size; OSQP's 25 forces >= 25 iterations
     solve_budget_s: float = 1e-3  # a solve that took longer (OSQP's run_time) is late: fallback
     max_prim_res: float = 1e-3  # "solved inaccurate" accepted up to this primal residual (rad, rad/s2)
+    # A is rewritten (a refactorisation, ~0.1 ms) when the Jacobian K Ts moved by more than this: the rate
+    # prediction's relative error per step stays below it. 0: every call (pure successive linearisation).
+    relin_tol: float = 1e-4
 
     def __post_init__(self) -> None:
         problems = []
@@ -95,6 +99,8 @@ class MpcSettings:
             problems.append("w_accel or w_jerk must be positive (else the inputs are not determined)")
         if self.terminal_cost and self.w_accel <= 0.0:
             problems.append("terminal_cost needs w_accel > 0 (the Riccati equation's input weight)")
+        if not (math.isfinite(self.relin_tol) and self.relin_tol >= 0.0):
+            problems.append(f"relin_tol = {self.relin_tol} must be finite and non-negative")
         if self.max_iter < 1 or self.check_termination < 1:
             problems.append("max_iter and check_termination must be at least 1")
         if problems:
@@ -120,18 +126,18 @@ class MpcOutput:
 
 def pointing_errors_b(R_b_to_ned: np.ndarray, x_des_ned: np.ndarray) -> np.ndarray:
     """pointing_error_b for many setpoints at one attitude: (K, 3) desired axes (NED) -> (K, 3) rotations."""
-    d = x_des_ned @ R_b_to_ned  # rows: R^T x_des, each setpoint in body axes
-    d = d / np.linalg.norm(d, axis=1, keepdims=True)
-    axis = np.zeros_like(d)
-    axis[:, 1] = -d[:, 2]  # x_b cross d
-    axis[:, 2] = d[:, 1]
-    s = np.linalg.norm(axis, axis=1)
+    d = x_des_ned @ R_b_to_ned  # rows: R^T x_des, each setpoint in body axes (the length cancels below)
+    length = np.sqrt(np.einsum("ij,ij->i", d, d))
+    s = np.hypot(d[:, 1], d[:, 2])  # |x_b cross d|
     angle = np.arctan2(s, d[:, 0])
+    turned = s >= 1e-9 * length
+    scale = np.divide(angle, s, out=np.zeros_like(s), where=turned)
     out = np.zeros_like(d)
-    turned = s >= 1e-9
-    out[turned] = axis[turned] * (angle[turned] / s[turned])[:, None]
+    out[:, 1] = -d[:, 2] * scale
+    out[:, 2] = d[:, 1] * scale
     # Exactly opposite: pitch is the axis the flip uses (as pointing_error_b).
-    out[~turned & (d[:, 0] < 0.0), 1] = math.pi
+    opposite = ~turned & (d[:, 0] < 0.0)
+    out[opposite, 1] = angle[opposite]
     return out
 
 
@@ -208,6 +214,10 @@ _PHI_WW = 11 + np.arange(9).reshape(3, 3)  # -d w_{k+1} / d w_k = -E
 _GAM_E = 20 + np.arange(9).reshape(3, 3)  # -d e_{k+1} / d v = F2
 _GAM_W = 29 + np.arange(9).reshape(3, 3)  # -d w_{k+1} / d v = -F1
 _N_SLOTS = 38
+# The flat input vector of AttitudeMpc._parse: q 0-3, omega 4-6, x_des 7-9, inertia 10-12, moment limit 13-15,
+# moment-rate limit 16-18, disturbance 19-21.
+_FINITE = np.r_[0:13, 19:22]
+_LIMITS = np.r_[13:19]
 
 
 class AttitudeMpc:
@@ -302,9 +312,12 @@ class AttitudeMpc:
         self._plan_x = np.zeros((N, N_X))
         self._plan_v = np.zeros((Nc, N_V))
         self._plan_inertia = np.ones(3)
+        self._K_used: np.ndarray | None = None  # the Jacobian A was last written with
+        self._phi = _discretise(np.zeros((3, 3)), ts)
         self.solves = 0
         self.fallbacks = 0
         self.rejected = 0
+        self.relinearisations = 0
 
     # --- state ---------------------------------------------------------------------------------------
     def reset(self) -> None:
@@ -312,7 +325,7 @@ class AttitudeMpc:
         self._last_moment_n_m = np.zeros(3)
         self._solver.warm_start(x=np.zeros(self.n_var), y=np.zeros(self.n_con))
 
-    def applied(self, moment_b_n_m: Sequence[float]) -> None:
+    def applied(self, moment_b_n_m: Sequence[float] | np.ndarray) -> None:
         """The moment actually applied this cycle (the PID's during a fallback): the next increment starts here."""
         m = np.asarray(moment_b_n_m, dtype=float)
         if m.shape == (3,) and np.all(np.isfinite(m)):
@@ -329,8 +342,7 @@ class AttitudeMpc:
         """K = J / I and c0 = w0 x I w0 (module docstring)."""
         h = inertia * omega
         J = _skew(omega) * inertia[None, :] - _skew(h)
-        c0 = np.cross(omega, h)
-        return J / inertia[:, None], c0
+        return J / inertia[:, None], cross3(omega, h)
 
     def _source(self, omega: np.ndarray, inertia: np.ndarray) -> np.ndarray:
         K, _ = self._linearise(omega, inertia)
@@ -345,40 +357,41 @@ class AttitudeMpc:
         inertia_kg_m2: tuple[float, float, float],
         moment_limit_b_n_m: tuple[float, float, float],
         moment_rate_limit_b_n_m_s: tuple[float, float, float] | None,
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+        disturbance_b_n_m: Sequence[float] | np.ndarray | None,
+    ) -> tuple[np.ndarray, ...] | None:
         """The inputs as arrays, or None when any is non-finite or out of its domain (limits may be +inf)."""
+        rate = (math.inf,) * 3 if moment_rate_limit_b_n_m_s is None else moment_rate_limit_b_n_m_s
+        disturbance = (0.0, 0.0, 0.0) if disturbance_b_n_m is None else disturbance_b_n_m
+        parts = (q, omega_b_rad_s, x_des_ned, inertia_kg_m2, moment_limit_b_n_m, rate, disturbance)
         try:
-            quat = np.asarray(q, dtype=float)
-            omega = np.asarray(omega_b_rad_s, dtype=float)
-            x_des = np.asarray(x_des_ned, dtype=float)
-            inertia = np.asarray(inertia_kg_m2, dtype=float)
-            limit = np.asarray(moment_limit_b_n_m, dtype=float)
-            rate = np.full(3, math.inf) if moment_rate_limit_b_n_m_s is None else np.asarray(moment_rate_limit_b_n_m_s)
-            rate = rate.astype(float)
+            if tuple(len(part) for part in parts) != (4, 3, 3, 3, 3, 3, 3):
+                return None
+            flat = np.array([float(value) for part in parts for value in part])
         except (TypeError, ValueError):
             return None
-        shapes = (quat.shape, omega.shape, x_des.shape, inertia.shape, limit.shape, rate.shape)
-        if shapes != ((4,), (3,), (3,), (3,), (3,), (3,)):
+        # One check for everything that must be finite; limits may be +inf but never NaN or negative.
+        if not np.all(np.isfinite(flat[_FINITE])) or np.any(np.isnan(flat[_LIMITS])):
             return None
-        if not (np.all(np.isfinite(quat)) and np.all(np.isfinite(omega)) and np.all(np.isfinite(x_des))):
+        quat, omega, x_des = flat[0:4], flat[4:7], flat[7:10]
+        inertia, limit, rate_n_m_s, d = flat[10:13], flat[13:16], flat[16:19], flat[19:22]
+        if np.any(inertia <= 0.0) or np.any(limit < 0.0) or np.any(rate_n_m_s <= 0.0):
             return None
-        if not (np.all(np.isfinite(inertia)) and np.all(inertia > 0.0)):
-            return None
-        if np.any(np.isnan(limit)) or np.any(limit < 0.0) or np.any(np.isnan(rate)) or np.any(rate <= 0.0):
-            return None
-        q_norm = float(np.linalg.norm(quat))
-        x_norm = float(np.linalg.norm(x_des))
+        q_norm = math.sqrt(float(quat @ quat))
+        x_norm = math.sqrt(float(x_des @ x_des))
         if q_norm < 1e-9 or x_norm < 1e-9:
             return None
         qn = quat / q_norm
         R = np.array(rotation_matrix((float(qn[0]), float(qn[1]), float(qn[2]), float(qn[3]))))
         # Infinite limits become OSQP's infinity (1e30) through the bounds; inf / I stays inf.
-        return R, omega, x_des / x_norm, inertia, limit / inertia, rate * self.settings.sample_time_s / inertia
+        v_max = limit / inertia
+        dv_max = rate_n_m_s * self.settings.sample_time_s / inertia
+        return R, omega, x_des / x_norm, inertia, v_max, dv_max, d
 
-    def _ahead_ok(self, ahead: np.ndarray) -> bool:
+    @staticmethod
+    def _ahead_ok(ahead: np.ndarray) -> bool:
         if ahead.ndim != 2 or ahead.shape[1] != 3 or len(ahead) == 0 or not np.all(np.isfinite(ahead)):
             return False
-        return bool(np.all(np.linalg.norm(ahead, axis=1) > 1e-9))
+        return bool(np.all(np.einsum("ij,ij->i", ahead, ahead) > 1e-18))
 
     # --- the call ------------------------------------------------------------------------------------
     def update(
@@ -396,18 +409,19 @@ class AttitudeMpc:
         limits may be inf (unconstrained); the disturbance is the moment the vehicle feels beyond M (body)."""
         s = self.settings
         N, Nc, ts = s.horizon, s.control_horizon, s.sample_time_s
-        parsed = self._parse(q, omega_b_rad_s, x_des_ned, inertia_kg_m2, moment_limit_b_n_m, moment_rate_limit_b_n_m_s)
-        disturbance = np.zeros(3) if disturbance_b_n_m is None else np.asarray(disturbance_b_n_m, dtype=float)
-        ahead = None if x_des_ahead_ned is None else np.asarray(x_des_ahead_ned, dtype=float)
-        if (
-            parsed is None
-            or disturbance.shape != (3,)
-            or not np.all(np.isfinite(disturbance))
-            or (ahead is not None and not self._ahead_ok(ahead))
-        ):
+        parsed = self._parse(
+            q, omega_b_rad_s, x_des_ned, inertia_kg_m2, moment_limit_b_n_m, moment_rate_limit_b_n_m_s, disturbance_b_n_m
+        )
+        ahead = None
+        if x_des_ahead_ned is not None:
+            try:
+                ahead = np.asarray(x_des_ahead_ned, dtype=float)
+            except (TypeError, ValueError):
+                parsed = None
+        if parsed is None or (ahead is not None and not self._ahead_ok(ahead)):
             self.rejected += 1
             return MpcOutput((0.0, 0.0, 0.0), math.nan, math.nan, 0.0, 0, "rejected", False, False)
-        R, omega, x0_des, inertia, v_max, dv_max = parsed
+        R, omega, x0_des, inertia, v_max, dv_max, disturbance = parsed
 
         # Reference: errors to the setpoints at t + k Ts, k = 0..N, all at the current attitude.
         setpoints = np.empty((N + 1, 3))
@@ -424,16 +438,25 @@ class AttitudeMpc:
         w_ref[: N - 1] = (E[2:] - E[:-2]) / (2.0 * ts)
         w_ref[N - 1] = dE[N - 1] / ts
 
-        # Linearisation about the current rate, with the known disturbance.
+        # Linearisation about the current rate, with the known disturbance. The Jacobian's blocks in A are
+        # rewritten (and OSQP refactorises) only when K Ts moved by more than relin_tol since they were; the
+        # affine terms below (c0, the disturbance, the reference) are exact at every call.
         K, c0 = self._linearise(omega, inertia)
-        Ed, F1, F2 = _discretise(K, ts)
+        if self._K_used is None or float(np.max(np.abs(K - self._K_used))) * ts > s.relin_tol:
+            self._K_used = K
+            self._phi = _discretise(K, ts)
+            Ed, F1, F2 = self._phi
+            source = np.concatenate(((1.0, -1.0), F1.ravel(), (-Ed).ravel(), F2.ravel(), (-F1).ravel()))
+            self._solver.update(Ax=source[self._slots])
+            self.relinearisations += 1
+        Ed, F1, F2 = self._phi
         f = (disturbance + c0) / inertia
         v_eq = (c0 - disturbance) / inertia
-        source = np.concatenate(((1.0, -1.0), F1.ravel(), (-Ed).ravel(), F2.ravel(), (-F1).ravel()))
         gamma = np.concatenate((-F2 @ f, F1 @ f))  # the constant input f over one step
 
         # Dynamics rows: x_{k+1} - Phi x_k - Gamma v = gamma + (dE_k, 0); x_0 moves to the right-hand side.
-        b = np.tile(gamma, N).reshape(N, N_X)
+        b = np.empty((N, N_X))
+        b[:] = gamma
         b[:, _E] += dE
         x0 = np.concatenate((E[0], omega))
         b[0, _E] += x0[_E] - F1 @ omega
@@ -445,14 +468,14 @@ class AttitudeMpc:
         # Input bounds; the first intersected with the increment from the previous moment (clipped into the
         # new bounds: always feasible).
         v_prev = np.clip(self._last_moment_n_m / inertia, -v_max, v_max)
-        lo[self._ib : self._id] = np.tile(-v_max, Nc)
-        hi[self._ib : self._id] = np.tile(v_max, Nc)
+        lo[self._ib : self._id].reshape(Nc, N_V)[:] = -v_max
+        hi[self._ib : self._id].reshape(Nc, N_V)[:] = v_max
         first_lo = np.maximum(-v_max, v_prev - dv_max)
         first_hi = np.minimum(v_max, v_prev + dv_max)
         lo[self._ib : self._ib + 3] = first_lo
         hi[self._ib : self._ib + 3] = first_hi
-        lo[self._id :] = np.tile(-dv_max, Nc - 1)
-        hi[self._id :] = np.tile(dv_max, Nc - 1)
+        lo[self._id :].reshape(Nc - 1, N_V)[:] = -dv_max
+        hi[self._id :].reshape(Nc - 1, N_V)[:] = dv_max
 
         # Linear cost: rate reference, input about v_eq, first increment from v_prev.
         qv = self._q
@@ -461,10 +484,11 @@ class AttitudeMpc:
         qx = -2.0 * r * self._w_stage
         qx[N - 1] = -2.0 * self._w_term @ r[N - 1]
         qv[: self._iv] = qx.ravel()
-        qv[self._iv :] = -2.0 * self._w_accel * np.tile(v_eq, Nc)
+        qv[self._iv :].reshape(Nc, N_V)[:] = v_eq
+        qv[self._iv :] *= -2.0 * self._w_accel
         qv[self._iv : self._iv + 3] -= 2.0 * self._w_jerk * v_prev
 
-        self._solver.update(Ax=source[self._slots], q=qv, l=lo, u=hi)
+        self._solver.update(q=qv, l=lo, u=hi)
         result = self._solver.solve(raise_error=False)
         info = result.info
         self.solves += 1

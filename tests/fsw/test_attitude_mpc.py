@@ -384,10 +384,27 @@ def test_one_step_prediction_matches_the_rigid_body(inertia: tuple[float, float,
     np.testing.assert_allclose(plan_x[0, 3:], body.omega, atol=0.01 * change)
 
 
+def test_the_jacobian_is_rewritten_only_when_it_moved(inertia: tuple[float, float, float]) -> None:
+    """A rate change below relin_tol keeps A (no refactorisation) and changes the moment by a negligible amount
+    against re-linearising every call; a larger one rewrites A."""
+    q, target, limit = pitch_quat(0.5), pitch_axis(0.6), (GIMBAL_LIMIT_N_M,) * 3
+    lazy, eager = AttitudeMpc(OURS), AttitudeMpc(replace(OURS, relin_tol=0.0))
+    for omega in ((0.05, 0.02, 0.01), (0.05 + 1e-5, 0.02, 0.01), (0.05 + 2e-5, 0.02, 0.01)):
+        a = lazy.update(q, omega, target, inertia, limit)
+        b = eager.update(q, omega, target, inertia, limit)
+        # Two solves agree to OSQP's precision: eps 1e-5 rad/s2 x Iyy 3.1e7 = 300 N m, with 20x margin; the stale
+        # Jacobian's own effect (K Ts moved by ~2e-7) is far below that.
+        np.testing.assert_allclose(a.moment_b_n_m, b.moment_b_n_m, rtol=0.0, atol=20.0 * OURS.eps_abs * inertia[1])
+    assert (lazy.relinearisations, eager.relinearisations) == (1, 3)
+    lazy.update(q, (0.3, 0.02, 0.01), target, inertia, limit)
+    assert lazy.relinearisations == 2
+
+
 # --- fallback and refusal -----------------------------------------------------------------------------
 def test_fallback_when_the_solver_cannot_converge(inertia: tuple[float, float, float]) -> None:
     """One ADMM iteration towards a 1e-12 tolerance cannot converge: the output says so and holds no moment."""
-    mpc = AttitudeMpc(replace(MpcSettings(), max_iter=1, eps_abs=1e-12, eps_rel=1e-12, check_termination=1))
+    # The generous budget: on a loaded machine the time limit would otherwise stop it first, another status.
+    mpc = AttitudeMpc(replace(OURS, max_iter=1, eps_abs=1e-12, eps_rel=1e-12, check_termination=1))
     out = mpc.update(pitch_quat(0.5), (0.0, 0.1, 0.0), pitch_axis(0.8), inertia, (GIMBAL_LIMIT_N_M,) * 3)
     assert out.fallback and out.valid
     assert out.status == "maximum iterations reached"
@@ -512,6 +529,7 @@ def test_a_refused_call_does_not_disturb_the_next(inertia: tuple[float, float, f
         {"w_accel": 0.0, "w_jerk": 0.0},
         {"w_accel": 0.0, "terminal_cost": True},
         {"max_iter": 0},
+        {"relin_tol": -1.0},
     ],
 )
 def test_settings_out_of_range_are_refused(changes: dict[str, object]) -> None:
