@@ -6,8 +6,9 @@ For each configuration (ours: Ts 0.02 s, N 20; the thesis's: Ts 0.1 s, N 5, Nc 2
 with the setpoints over its horizon, the stage (thesis inertia at m0, Euler's equations, RK4) integrated in
 between, for the whole profile: ramp 45 -> 175 deg at 5 deg/s, hold 4 s, ramp down to 90 deg, hold. Printed:
 OSQP's solve time (run_time: value update, factorisation and iterations) p50/p99/max, the wall time of a
-whole `update` call (Python around the solver included), iterations, fallbacks, and the pitch error against
-the setpoint. Nothing here passes or fails on a time; the issue's target is printed beside the figures.
+whole `update` call (Python around the solver included), iterations, fallbacks (the PID flies those samples,
+as in the FSW), and the pitch error against the setpoint. Nothing here passes or fails on a time; the issue's
+target is printed beside the figures.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ if str(REPO_ROOT) not in sys.path:
 
 import argparse  # noqa: E402
 import math  # noqa: E402
+import os  # noqa: E402
 import platform  # noqa: E402
 import time  # noqa: E402
 from dataclasses import dataclass, replace  # noqa: E402
@@ -31,6 +33,8 @@ import osqp  # noqa: E402
 from booster.frames import Vec3, quat_from_euler_rad, quat_multiply, thesis_pitch_rad  # noqa: E402
 from booster.mission import load_mission  # noqa: E402
 from fsw.attitude_mpc import THESIS_SETTINGS, AttitudeMpc, MpcSettings  # noqa: E402
+from fsw.control import AttitudeController, AttitudeGains  # noqa: E402
+from fsw.params import ParamStore  # noqa: E402
 from fsw.vehicle_model import VehicleModel  # noqa: E402
 
 THESIS_PITCH = REPO_ROOT / "missions" / "thesis_pitch.yaml"
@@ -94,15 +98,34 @@ class Result:
     error_deg: np.ndarray
 
 
+def pid_gains() -> AttitudeGains:
+    """The flight PID, from the parameter table as FlightSoftware._gains reads it: the fallback."""
+    p = ParamStore()
+    return AttitudeGains(
+        kp_per_s=p["ATT_KP"],
+        rate_max_rad_s=math.radians(p["ATT_RATE_MAX"]),
+        kr_per_s=p["ATT_KR"],
+        ki_per_s2=p["ATT_KI"],
+        i_max_rad_s2=p["ATT_I_MAX"],
+        roll_kd_per_s=p["ATT_ROLL_KD"],
+        stop_margin=p["ATT_STOP_MARGIN"],
+    )
+
+
 def fly(case: Case, inertia: tuple[float, float, float]) -> Result:
     s = case.settings
     ts = s.sample_time_s
     mpc = AttitudeMpc(s)
+    pid = AttitudeController(pid_gains())
+    accel_limit = (
+        case.moment_limit_n_m / inertia[0],
+        case.moment_limit_n_m / inertia[1],
+        case.moment_limit_n_m / inertia[2],
+    )
     body = RigidBody(pitch_profile_rad(0.0), inertia)
     d = np.array((0.0, case.disturbance_n_m, 0.0))
     calls = round(DURATION_S / ts)
     solve_s, call_s, iterations, error = np.empty(calls), np.empty(calls), np.empty(calls), np.empty(calls)
-    held = np.zeros(3)
     for k in range(calls):
         t = k * ts
         ahead = [pitch_axis(pitch_profile_rad(t + j * ts)) for j in range(1, s.horizon + 1)]
@@ -121,10 +144,13 @@ def fly(case: Case, inertia: tuple[float, float, float]) -> Result:
         call_s[k] = time.perf_counter() - started
         solve_s[k] = out.solve_time_s
         iterations[k] = out.iterations
-        # A fallback holds the last moment here (the FSW would fly PID): the run goes on.
-        moment = held if out.fallback else np.array(out.moment_b_n_m)
+        # A fallback flies the PID for this sample, as the FSW will; the MPC's next increment starts from it.
+        if out.fallback:
+            pid_out = pid.update(q, body.omega, pitch_axis(pitch_profile_rad(t)), inertia, accel_limit, ts)
+            moment = np.clip(np.array(pid_out.moment_b_n_m), -case.moment_limit_n_m, case.moment_limit_n_m)
+        else:
+            moment = np.array(out.moment_b_n_m)
         mpc.applied(moment)
-        held = moment
         for _ in range(SUBSTEPS):
             body.step(moment + d, ts / SUBSTEPS)
         q = (float(body.q[0]), float(body.q[1]), float(body.q[2]), float(body.q[3]))
@@ -159,6 +185,8 @@ def main() -> None:
     print(
         f"attitude MPC benchmark: python {platform.python_version()}, osqp {osqp.__version__}, numpy {np.__version__}"
     )
+    load = os.getloadavg()
+    print(f"{os.cpu_count()} CPUs, load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} (other work stretches tails)")
     print(f"stage inertia (Ixx, Iyy, Izz) = ({inertia[0]:.4g}, {inertia[1]:.4g}, {inertia[2]:.4g}) kg m2 at 228 t")
     print(f"profile 45 -> 175 -> 90 deg at 5 deg/s, {DURATION_S:g} s; target: solve p99 < {TARGET_P99_MS} ms")
     print(f"thesis MPC for reference: pitch error mean {THESIS_MEAN_DEG} deg, max {THESIS_MAX_DEG} deg")

@@ -54,6 +54,15 @@ from fsw.control import cross3
 
 _SOLVED = int(osqp.SolverStatus.OSQP_SOLVED)
 _SOLVED_INACCURATE = int(osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
+_UNFINISHED = frozenset(
+    int(status)
+    for status in (
+        osqp.SolverStatus.OSQP_SOLVED,
+        osqp.SolverStatus.OSQP_SOLVED_INACCURATE,
+        osqp.SolverStatus.OSQP_MAX_ITER_REACHED,
+        osqp.SolverStatus.OSQP_TIME_LIMIT_REACHED,
+    )
+)
 N_X = 6  # (e_x, e_y, e_z, w_x, w_y, w_z)
 N_V = 3  # (M_x, M_y, M_z) / I
 _E = slice(0, 3)
@@ -76,6 +85,7 @@ class MpcSettings:
     eps_abs: float = 1e-5
     eps_rel: float = 1e-5
     max_iter: int = 200  # warm-started it needs a few tens; a bound keeps a bad call from running on
+    rho: float = 1.0  # initial ADMM step: with bounds active (saturation) it halves the worst iterations of 0.1
     check_termination: int = 1  # residuals every iteration: cheap at this size; OSQP's 25 forces >= 25 iterations
     solve_budget_s: float = 1e-3  # a solve that took longer (OSQP's run_time) is late: fallback
     max_prim_res: float = 1e-3  # "solved inaccurate" accepted up to this primal residual (rad, rad/s2)
@@ -99,6 +109,8 @@ class MpcSettings:
             problems.append("w_accel or w_jerk must be positive (else the inputs are not determined)")
         if self.terminal_cost and self.w_accel <= 0.0:
             problems.append("terminal_cost needs w_accel > 0 (the Riccati equation's input weight)")
+        if not (math.isfinite(self.rho) and self.rho > 0.0):
+            problems.append(f"rho = {self.rho} must be positive")
         if not (math.isfinite(self.relin_tol) and self.relin_tol >= 0.0):
             problems.append(f"relin_tol = {self.relin_tol} must be finite and non-negative")
         if self.max_iter < 1 or self.check_termination < 1:
@@ -303,6 +315,7 @@ class AttitudeMpc:
             eps_rel=s.eps_rel,
             max_iter=s.max_iter,
             check_termination=s.check_termination,
+            rho=s.rho,
             time_limit=s.solve_budget_s,
         )
         self._l = np.zeros(self.n_con)
@@ -502,7 +515,10 @@ class AttitudeMpc:
         pointing = float(np.linalg.norm(E[0]))
         if not accepted:
             self.fallbacks += 1
-            self._solver.warm_start(x=np.zeros(self.n_var), y=np.zeros(self.n_con))  # no failed iterate reused
+            # An unfinished iterate (late, out of iterations) is a good start for the next call; a non-finite or
+            # infeasible one is not reused.
+            if info.status_val not in _UNFINISHED or x is None or not bool(np.all(np.isfinite(x))):
+                self._solver.warm_start(x=np.zeros(self.n_var), y=np.zeros(self.n_con))
             return MpcOutput(
                 (0.0, 0.0, 0.0), pointing, math.nan, float(info.run_time), int(info.iter), str(info.status), True, True
             )
