@@ -181,6 +181,8 @@ def main() -> None:
         Case("thesis Ts 0.1 N 5 Nc 2", THESIS_SETTINGS, 1e7, 2e7),
         Case("thesis Ts 0.1 N 5 Nc 2", THESIS_SETTINGS, 1e8, 2e8),
         Case("thesis Ts 0.1 N 5 Nc 2", THESIS_SETTINGS, 1e7, 2e7, 1e6),
+        # Real-time mode: a 1 ms wall-clock budget; late solves fall back to the PID (load-dependent).
+        Case("ours, 1 ms budget", replace(ours, solve_budget_s=1e-3), 1e7, 2e7),
     ]
     print(
         f"attitude MPC benchmark: python {platform.python_version()}, osqp {osqp.__version__}, numpy {np.__version__}"

@@ -29,9 +29,11 @@ Constraints: |v_j| <= M_max / I per axis (the allocator's current authority, per
 |v_j - v_{j-1}| <= Mdot_max Ts / I (moment-rate limit, per call, optional). The previous moment is clipped into
 the new bounds first, so the QP is always feasible even when the authority shrinks.
 
-The sparsity pattern is built once; a call writes new values into A (linearisation), q, l and u and solves
-warm-started. A solve that does not converge, converges inaccurately beyond a threshold, or exceeds its time
-budget (OSQP's own run_time) returns `fallback=True` with zero moment: the caller flies PID for that cycle.
+The sparsity pattern is built once; a call writes new values into q, l and u (the affine terms: exact every
+call) and, when the rate moved enough to change the Jacobian (relin_tol), into A, and solves warm-started.
+A solve that does not converge within max_iter, converges inaccurately beyond a threshold, or exceeds its
+time budget if one is set (OSQP's own run_time) returns `fallback=True` with zero moment: the caller flies
+PID for that cycle. The budget is off by default: lockstep flights must be reproducible.
 Non-finite inputs are refused like fsw.control.AttitudeController does: zero moment, `valid=False`.
 
 The caller should call `update` every Ts (the QP's moment-rate rows assume one call per sample) and hold the
@@ -67,6 +69,7 @@ N_X = 6  # (e_x, e_y, e_z, w_x, w_y, w_z)
 N_V = 3  # (M_x, M_y, M_z) / I
 _E = slice(0, 3)
 _W = slice(3, 6)
+_OSQP_NO_TIME_LIMIT_S = 1e10  # OSQP 1.x's own default: no limit
 _SERIES_ORDER = 4  # terms of the K Ts series in the discretisation (module docstring)
 
 
@@ -87,7 +90,10 @@ class MpcSettings:
     max_iter: int = 200  # warm-started it needs a few tens; a bound keeps a bad call from running on
     rho: float = 1.0  # initial ADMM step: with bounds active (saturation) it halves the worst iterations of 0.1
     check_termination: int = 1  # residuals every iteration: cheap at this size; OSQP's 25 forces >= 25 iterations
-    solve_budget_s: float = 1e-3  # a solve that took longer (OSQP's run_time) is late: fallback
+    # A solve that took longer (OSQP's run_time, wall clock) is late: fallback. Off by default: a wall-clock
+    # decision would make lockstep flights irreproducible; max_iter bounds the work deterministically. Set it
+    # (e.g. 1e-3) for real-time mode.
+    solve_budget_s: float = math.inf
     max_prim_res: float = 1e-3  # "solved inaccurate" accepted up to this primal residual (rad, rad/s2)
     # A is rewritten (a refactorisation, ~0.1 ms) when the Jacobian K Ts moved by more than this: the rate
     # prediction's relative error per step stays below it. 0: every call (pure successive linearisation).
@@ -109,6 +115,8 @@ class MpcSettings:
             problems.append("w_accel or w_jerk must be positive (else the inputs are not determined)")
         if self.terminal_cost and self.w_accel <= 0.0:
             problems.append("terminal_cost needs w_accel > 0 (the Riccati equation's input weight)")
+        if not self.solve_budget_s > 0.0:
+            problems.append(f"solve_budget_s = {self.solve_budget_s} must be positive (inf: no budget)")
         if not (math.isfinite(self.rho) and self.rho > 0.0):
             problems.append(f"rho = {self.rho} must be positive")
         if not (math.isfinite(self.relin_tol) and self.relin_tol >= 0.0):
@@ -225,7 +233,6 @@ _PHI_EW = 2 + np.arange(9).reshape(3, 3)  # -d e_{k+1} / d w_k = F1
 _PHI_WW = 11 + np.arange(9).reshape(3, 3)  # -d w_{k+1} / d w_k = -E
 _GAM_E = 20 + np.arange(9).reshape(3, 3)  # -d e_{k+1} / d v = F2
 _GAM_W = 29 + np.arange(9).reshape(3, 3)  # -d w_{k+1} / d v = -F1
-_N_SLOTS = 38
 # The flat input vector of AttitudeMpc._parse: q 0-3, omega 4-6, x_des 7-9, inertia 10-12, moment limit 13-15,
 # moment-rate limit 16-18, disturbance 19-21.
 _FINITE = np.r_[0:13, 19:22]
@@ -316,7 +323,7 @@ class AttitudeMpc:
             max_iter=s.max_iter,
             check_termination=s.check_termination,
             rho=s.rho,
-            time_limit=s.solve_budget_s,
+            time_limit=s.solve_budget_s if math.isfinite(s.solve_budget_s) else _OSQP_NO_TIME_LIMIT_S,
         )
         self._l = np.zeros(self.n_con)
         self._u = np.zeros(self.n_con)
