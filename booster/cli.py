@@ -80,6 +80,18 @@ def _cmd_fsw(args: argparse.Namespace) -> int:
     )
 
 
+def _cmd_fly(args: argparse.Namespace) -> int:
+    from groundstation.launcher import fly
+
+    return fly(args)
+
+
+def _cmd_gcs(args: argparse.Namespace) -> int:
+    from groundstation.launcher import gcs
+
+    return gcs(args)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="booster", description="Reusable-booster landing SITL over MAVLink")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -111,6 +123,14 @@ def build_parser() -> argparse.ArgumentParser:
     fsw.add_argument("--realtime", action="store_true", help="own fixed-rate loop on the wall clock")
     fsw.add_argument("--speed", type=float, default=1.0, help="real-time speed factor (as the plant's)")
     fsw.set_defaults(handler=_cmd_fsw)
+
+    from groundstation.launcher import add_arguments
+
+    fly = sub.add_parser("fly", help="plant, flight software and ground station: one whole flight")
+    gcs = sub.add_parser("gcs", help="the ground station alone, for a flight software started by hand")
+    add_arguments(fly, gcs)
+    fly.set_defaults(handler=_cmd_fly)
+    gcs.set_defaults(handler=_cmd_gcs)
     return parser
 
 

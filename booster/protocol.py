@@ -187,6 +187,23 @@ TELEMETRY_RATES_HZ: Final[dict[str, float]] = {
     "NAMED_VALUE_FLOAT": 5.0,  # every named value of the set at this rate
     "CURRENT_MODE": 1.0,  # and at once on every mode change
 }
+# NAMED_VALUE_FLOAT names the FSW streams (NAMED_VALUE_FLOAT rate) and what each carries, for any reader.
+NAMED_VALUES: Final[dict[str, str]] = {
+    "mach": "Mach number of the estimate (FSW air model)",
+    "qbar_pa": "dynamic pressure, Pa",
+    "prop_kg": "propellant remaining, kg (FSW mass integration)",
+    "pitch_deg": "thesis pitch of the estimated attitude, deg",
+    "pitch_sp": "pitch setpoint, deg",
+    "point_err": "pointing error, deg (-1: no pointing command)",
+    "unalloc_my": "pitch moment the allocator could not deliver, N m",
+    "thrust_n": "commanded engine thrust, N",
+    "alloc_ms": "allocation solve time of the cycle, ms",
+    "exec_ms": "execution time of the last FSW cycle, ms",
+    "miss_m": "predicted miss distance at impact, m",
+    "inno_gps": "GPS position innovation test ratio",
+    "inno_radar": "radar altimeter innovation test ratio",
+    "inno_mag": "magnetometer innovation test ratio",
+}
 MAV_TYPE_ROCKET: Final = 9
 MAV_AUTOPILOT_GENERIC: Final = 0
 MAV_MODE_FLAG_CUSTOM_MODE_ENABLED: Final = 1
