@@ -15,11 +15,14 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet --no-cache-dir -e '.[dev]'
 	touch $(STAMP)
 
-# Until the flight software lands (issue 3), flying the default mission is the open-loop physics run.
+# The whole closed loop, headless: plant, flight software and ground station; prints the run directory.
+# The exit status is booster's: 0 landed, 1 any other ending.
 fly: $(STAMP)
-	$(BIN)/booster simulate $(MISSION) --out $(OUT)
+	$(BIN)/booster fly $(MISSION) --out $(OUT)
 
-simulate: fly
+# Open-loop physics only (the mission's actuator schedule, no FSW).
+simulate: $(STAMP)
+	$(BIN)/booster simulate $(MISSION) --out $(OUT)-openloop
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
@@ -32,6 +35,7 @@ test: lint
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_plant.py
 	$(BIN)/python benchmarks/bench_fsw.py
+	$(BIN)/python benchmarks/bench_gcs.py
 
 clean:
 	rm -rf runs .pytest_cache .mypy_cache .ruff_cache

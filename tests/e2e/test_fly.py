@@ -10,6 +10,7 @@ import csv
 import json
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -313,7 +314,7 @@ def _started_fly(out: Path) -> tuple[subprocess.Popen[str], dict[str, int]]:
     while time.monotonic() < deadline:
         log = (out / "gcs.log").read_text() if (out / "gcs.log").exists() else ""
         if "mission started" in log:
-            pids = {line.split()[4]: int(line.split()[6]) for line in log.splitlines() if " pid " in line}
+            pids = {name: int(pid) for name, pid in re.findall(r"(plant|fsw) pid (\d+)", log)}
             time.sleep(1.0)  # into the flight
             return process, pids
         time.sleep(0.1)
