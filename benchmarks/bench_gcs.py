@@ -71,8 +71,9 @@ def main() -> None:
                 wall = flight_wall_s(report)
                 walls[rerun].append(wall)
                 totals[rerun].append(total)
-                cells = ("on" if rerun else "off", repeat + 1, report["outcome"], f"{report['flight']['duration_s']:.1f}",
-                         f"{wall:.2f}", f"{total:.2f}", f"{report['realtime_factor']:.1f}", sent, received, in_tlog,
+                mission_s = report["flight"]["duration_s"]
+                cells = ("on" if rerun else "off", repeat + 1, report["outcome"], f"{mission_s:.1f}", f"{wall:.2f}",
+                         f"{total:.2f}", f"{report['realtime_factor']:.1f}", sent, received, in_tlog,
                          sent - in_tlog)  # fmt: skip
                 print(" ".join(f"{c!s:>13}" for c in cells))
     on, off = statistics.median(walls[True]), statistics.median(walls[False])

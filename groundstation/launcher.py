@@ -38,7 +38,6 @@ if TYPE_CHECKING:
 EXIT_LANDED = 0
 EXIT_FAILED = 1
 EXIT_USAGE = 2
-PROCESS_END_S = 60.0  # after the plant ended the run: the FSW lingers ~1 s, then writes nav.csv and fsw.json
 
 log = logging.getLogger("booster.gcs")
 

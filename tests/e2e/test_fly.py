@@ -210,6 +210,12 @@ def test_fly_terminal_descent(tmp_path: Path) -> None:
     assert sum(kinds.values()) == report["link"]["gcs_messages"] + report["link"]["gcs_messages_sent"]
     stamps = [m._timestamp for m in messages]
     assert stamps == sorted(stamps) and stamps[-1] - stamps[0] < report["wall_time_s"]
+    # pymavlink's own command-line reader too, as the README tells users to run it.
+    dump = subprocess.run(
+        [sys.executable, str(Path(sys.executable).parent / "mavlogdump.py"), "--dialect", "development", "--types",
+         "STATUSTEXT,COMMAND_ACK", str(out / "flight.tlog")], capture_output=True, text=True, timeout=60, check=True,
+    )  # fmt: skip
+    assert "LANDING_BURN: " in dump.stdout and dump.stdout.count("COMMAND_ACK {command : ") == kinds["COMMAND_ACK"]
     names = {m.name for m in messages if m.get_type() == "NAMED_VALUE_FLOAT"}
     assert names == set(p.NAMED_VALUES)  # the FSW streams exactly the names the protocol declares
 
