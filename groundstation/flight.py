@@ -50,6 +50,7 @@ def prepare(gs: GroundStation, mission: Mission, *, vehicle_timeout_s: float, wa
 @dataclass(frozen=True, slots=True)
 class Ending:
     problem: str | None  # None: the flight ended as flights end; else what went wrong
+    safed_at: float | None  # clock() when the vehicle, having flown, safed itself (the end of the physics)
 
 
 def follow(
@@ -62,9 +63,12 @@ def follow(
 ) -> Ending:
     """Receive until `finished()`, a problem from `watch()`, or the vehicle falls silent."""
     next_check = gs.clock()
+    safed_at: float | None = None
     while True:
         gs.pump(0.05)
         now = gs.clock()
+        if safed_at is None and gs.state.has_flown and gs.state.mode is FlightMode.SAFED:
+            safed_at = now
         if now < next_check:
             continue
         next_check = now + CHECK_EVERY_S
@@ -72,13 +76,13 @@ def follow(
             status.update(now, status_text(gs.state, realtime_factor()))
         if finished():
             drain(gs)
-            return Ending(None)
+            return Ending(None, safed_at)
         problem = watch()
         if problem is not None:
             drain(gs)
-            return Ending(problem)
+            return Ending(problem, safed_at)
         if gs.vehicle_lost():
-            return Ending(f"vehicle link lost: no HEARTBEAT for {gs.timing.vehicle_lost_s:g} s")
+            return Ending(f"vehicle link lost: no HEARTBEAT for {gs.timing.vehicle_lost_s:g} s", safed_at)
 
 
 def drain(gs: GroundStation, quiet_s: float = 0.2) -> None:

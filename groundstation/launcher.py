@@ -115,7 +115,7 @@ class Run:
     tlog: TlogWriter | None = None
     started: float = field(default_factory=time.monotonic)
     flight_started: float | None = None
-    flight_ended: float | None = None
+    flight_ended: float | None = None  # when the vehicle safed itself at the end of the physics, or stopped
     sim_dir: Path | None = None  # where truth.csv, touchdown.json, nav.csv and fsw.json are
 
     def end(self, outcome: str, reason: str, exit_code: int = EXIT_FAILED) -> None:
@@ -224,7 +224,7 @@ def _fly_session(run: Run, gs: GroundStation, *, finished: Any, watch: Any, vehi
     status = StatusLine(sys.stderr)
     ending: Ending = follow(gs, finished=finished, watch=watch, status=status, realtime_factor=run.realtime_factor)
     status.clear()
-    run.flight_ended = time.monotonic()
+    run.flight_ended = ending.safed_at if ending.safed_at is not None else time.monotonic()
     if ending.problem is None:
         run.end("done", "the run ended")
     else:

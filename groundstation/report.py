@@ -55,7 +55,7 @@ class RunInputs:
     gcs_sent: int = 0
     tlog_messages: int = 0
     wall_time_s: float = 0.0
-    flight_wall_s: float | None = None  # wall time from MISSION_START to the end
+    flight_wall_s: float | None = None  # wall time from MISSION_START to the end of the physics (vehicle safed)
     negative_answers: list[str] = field(default_factory=list)
 
 

@@ -249,13 +249,14 @@ def test_fly_f9_downrange(tmp_path: Path) -> None:
     assert report["link"]["gcs_messages"] == report["link"]["fsw_messages_sent"]
 
 
-def test_two_flights_at_once_and_the_controller_flag(tmp_path: Path) -> None:
-    """Free ports for everything: two short flights side by side, each in its own run directory."""
+def test_two_flights_at_once_the_controller_flag_and_real_time(tmp_path: Path) -> None:
+    """Free ports for everything: two short flights side by side, each in its own run directory, one lockstep,
+    one in real time at 4x."""
     short = ("--set", "simulation.time_limit_s=3", "--no-rerun")
     runs = [
         subprocess.Popen(booster("fly", str(TERMINAL), *short, *extra, "--out", str(tmp_path / name)), cwd=REPO,
                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        for name, extra in (("a", ()), ("b", ("--controller", "mpc")))
+        for name, extra in (("a", ()), ("b", ("--controller", "mpc", "--realtime", "--speed", "4")))
     ]  # fmt: skip
     codes = [run.wait(FLY_TIMEOUT_S) for run in runs]
     assert codes == [1, 1]
@@ -265,6 +266,8 @@ def test_two_flights_at_once_and_the_controller_flag(tmp_path: Path) -> None:
         assert report["controller"] == controller
         assert report["flight"]["duration_s"] == pytest.approx(3.0, abs=0.011)  # to the frame
         assert not (tmp_path / name / "telemetry.rrd").exists()  # --no-rerun
+    # Paced by the plant's wall clock: the speed factor, within the pacing's start and end (a frame or two).
+    assert report_of(tmp_path / "b")["realtime_factor"] == pytest.approx(4.0, rel=0.1)
 
 
 # --- bad input ----------------------------------------------------------------------------------------------
