@@ -41,6 +41,9 @@ PANELS = (
     ("propellant (kg)", "propellant"),
     ("estimator innovations", "estimator"),
     ("loop timing", "loop"),
+    ("attitude and body rates (deg, deg/s)", "attitude"),
+    ("predicted miss (m)", "guidance"),
+    ("unallocated pitch moment (N m)", "allocation"),
 )
 
 _SEVERITY_LEVEL = {
