@@ -1,6 +1,7 @@
 """Ground-station figures: does it keep up? Lockstep `booster fly` flights with the rerun sink on and off (wall
 time of the flight, from MISSION_START to the end; target: on at most 15 % slower than off), and the
 telemetry the FSW sent against what the ground station received and the tlog holds (target: no drops).
+Also the ground station's own CPU time, on and off: less noisy than wall time on a shared machine.
 Prints; never fails on a time.
 
     .venv/bin/python benchmarks/bench_gcs.py [--mission missions/f9_downrange.yaml] [--repeats 2]
@@ -56,9 +57,10 @@ def main() -> None:
     args = parser.parse_args()
     walls: dict[bool, list[float]] = {True: [], False: []}
     totals: dict[bool, list[float]] = {True: [], False: []}
+    cpu: dict[bool, list[float]] = {True: [], False: []}
     print(f"== booster fly {args.mission.name}, lockstep, seed {args.seed}: rerun sink on vs off ==")
-    header = ("sink", "run", "outcome", "mission_s", "flight_wall_s", "total_wall_s", "RTF", "fsw_sent", "gcs_recv",
-              "tlog_vehicle", "dropped")  # fmt: skip
+    header = ("sink", "run", "outcome", "mission_s", "flight_wall_s", "total_wall_s", "RTF", "gcs_cpu_s", "fsw_sent",
+              "gcs_recv", "tlog_vehicle", "dropped")  # fmt: skip
     print(" ".join(f"{h:>13}" for h in header))
     with tempfile.TemporaryDirectory() as tmp:
         for repeat in range(args.repeats):
@@ -72,15 +74,21 @@ def main() -> None:
                 walls[rerun].append(wall)
                 totals[rerun].append(total)
                 mission_s = report["flight"]["duration_s"]
+                cpu[rerun].append(report["gcs_cpu_s"])
                 cells = ("on" if rerun else "off", repeat + 1, report["outcome"], f"{mission_s:.1f}", f"{wall:.2f}",
-                         f"{total:.2f}", f"{report['realtime_factor']:.1f}", sent, received, in_tlog,
-                         sent - in_tlog)  # fmt: skip
+                         f"{total:.2f}", f"{report['realtime_factor']:.1f}", f"{report['gcs_cpu_s']:.2f}", sent,
+                         received, in_tlog, sent - in_tlog)  # fmt: skip
                 print(" ".join(f"{c!s:>13}" for c in cells))
     on, off = statistics.median(walls[True]), statistics.median(walls[False])
     print(
         f"flight wall time median: sink off {off:.2f} s, sink on {on:.2f} s, ratio {on / off:.3f} "
         f"({100.0 * (on / off - 1.0):+.1f} %, target <= +15 %); whole command median: off "
         f"{statistics.median(totals[False]):.2f} s, on {statistics.median(totals[True]):.2f} s"
+    )
+    print(
+        f"ground-station CPU median: sink off {statistics.median(cpu[False]):.2f} s, "
+        f"on {statistics.median(cpu[True]):.2f} s (on a shared machine the CPU the sink adds is what can slow a "
+        "lockstep flight)"
     )
 
 

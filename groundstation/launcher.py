@@ -274,6 +274,7 @@ def _finish(run: Run, *, controller: str) -> dict[str, Any]:
             gcs_sent=gs.sent if gs is not None else 0,
             tlog_messages=run.tlog.messages if run.tlog is not None else 0,
             wall_time_s=time.monotonic() - run.started,
+            gcs_cpu_s=time.process_time(),
             flight_wall_s=(run.flight_ended or time.monotonic()) - run.flight_started if run.flight_started else None,
             negative_answers=list(gs.negative_answers) if gs is not None else [],
         )

@@ -55,6 +55,7 @@ class RunInputs:
     gcs_sent: int = 0
     tlog_messages: int = 0
     wall_time_s: float = 0.0
+    gcs_cpu_s: float | None = None  # the ground station's own CPU time, every thread (rerun's encoders too)
     flight_wall_s: float | None = None  # wall time from MISSION_START to the end of the physics (vehicle safed)
     negative_answers: list[str] = field(default_factory=list)
 
@@ -187,6 +188,7 @@ def build_report(inputs: RunInputs) -> dict[str, Any]:
         "solver": solver_section(inputs.fsw_summary),
         "link": link_section(inputs),
         "wall_time_s": inputs.wall_time_s,
+        "gcs_cpu_s": inputs.gcs_cpu_s,
         "realtime_factor": rtf,
         "negative_answers": inputs.negative_answers,
     }
