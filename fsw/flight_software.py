@@ -59,6 +59,11 @@ class FlightSoftware:
                 f"{mission.name}: the flight software flies the full actuator set; the ideal_wrench model is "
                 "driven by the thesis comparison (issue 5)"
             )
+        if mission.fsw.controller != "pid":
+            raise ValueError(
+                f"{mission.name}: fsw.controller {mission.fsw.controller!r} is not flown yet: the attitude MPC "
+                "(fsw/attitude_mpc.py) is not wired into the flight software (issue 5); use pid"
+            )
         self.mission = mission
         self.params = params
         self.frame_dt_s = 1.0 / mission.fsw.rate_hz

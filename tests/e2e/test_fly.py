@@ -256,11 +256,11 @@ def test_two_flights_at_once_the_controller_flag_and_real_time(tmp_path: Path) -
     runs = [
         subprocess.Popen(booster("fly", str(TERMINAL), *short, *extra, "--out", str(tmp_path / name)), cwd=REPO,
                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        for name, extra in (("a", ()), ("b", ("--controller", "mpc", "--realtime", "--speed", "4")))
+        for name, extra in (("a", ()), ("b", ("--controller", "pid", "--realtime", "--speed", "4")))
     ]  # fmt: skip
     codes = [run.wait(FLY_TIMEOUT_S) for run in runs]
     assert codes == [1, 1]
-    for name, controller in (("a", "pid"), ("b", "mpc")):
+    for name, controller in (("a", "pid"), ("b", "pid")):
         report = report_of(tmp_path / name)
         assert report["outcome"] == "timeout", report["outcome_reason"]
         assert report["controller"] == controller
@@ -295,6 +295,15 @@ def test_a_mission_the_flight_software_refuses_at_start_up_exits_2(tmp_path: Pat
     assert "ideal_wrench" in result.stderr
     for name in ("report.json", "flight.tlog", "gcs.log", "plant.log", "fsw.log"):
         assert (out / name).exists(), name
+
+
+def test_a_controller_the_flight_software_does_not_fly_yet_exits_2(tmp_path: Path) -> None:
+    # The MPC is not wired in yet (issue 5): refused by name, never flown silently as PID.
+    out = tmp_path / "run"
+    result = fly(out, str(TERMINAL), "--controller", "mpc", "--wait", "60", "--no-rerun")
+    assert result.returncode == 2, result.stderr
+    report = report_of(out)
+    assert report["outcome"] == "error" and "fsw.controller 'mpc'" in report["outcome_reason"]
 
 
 def test_no_vehicle_is_a_clear_error_with_a_complete_run_directory(tmp_path: Path) -> None:
