@@ -60,7 +60,7 @@ _DEFS: Final = (
     ParamDef("GDN_PLAN_N", 25.0, 5.0, 80.0, "", "landing plan: steps from now to touchdown (shrinking horizon)"),
     ParamDef("GDN_PLAN_WJERK", 20.0, 0.0, 1.0e4, "", "landing plan: weight on lean changes, per (m/s2)^2 of effort"),
     ParamDef("GDN_PLAN_WPOS", 0.02, 0.0, 100.0, "1/s4", "landing plan: weight on the distance off the target"),
-    ParamDef("GDN_PLAN_WTPOS", 3000.0, 0.0, 1.0e6, "1/s4", "landing plan: weight on the miss at touchdown"),
+    ParamDef("GDN_PLAN_WTPOS", 300.0, 0.0, 1.0e6, "1/s4", "landing plan: weight on the miss at touchdown"),
     ParamDef("GDN_PLAN_WTVEL", 3000.0, 0.0, 1.0e6, "1/s2", "landing plan: weight on sideways speed at touchdown"),
     ParamDef("GDN_PLAN_WTLEAN", 300.0, 0.0, 1.0e6, "s4/m2", "landing plan: weight on the lean left at touchdown"),
     ParamDef("GDN_PLAN_SETTLE", 2.0, 0.0, 10.0, "s", "landing plan: last seconds weighted as the touchdown itself"),
