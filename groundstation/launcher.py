@@ -351,15 +351,7 @@ def fly(args: argparse.Namespace) -> int:
                 )
     except KeyboardInterrupt:
         run.end("aborted", "interrupted by the user (Ctrl-C or SIGTERM)")
-    try:
-        report = _finish(run, controller=controller)
-    finally:
-        log.removeHandler(handler)
-        handler.close()
-    print(summary_text(report, str(run_dir)), flush=True)
-    if report["outcome"] == "error":
-        print(f"booster fly: {report['outcome_reason']}", file=sys.stderr)
-    return _exit_code(run, report)
+    return _conclude(run, handler, controller, run_dir, "booster fly")
 
 
 def gcs(args: argparse.Namespace) -> int:
@@ -387,6 +379,11 @@ def gcs(args: argparse.Namespace) -> int:
                 _fly_session(run, gs, finished=VehicleDone(gs), watch=lambda: None, vehicle_timeout_s=args.wait)
     except KeyboardInterrupt:
         run.end("aborted", "interrupted by the user (Ctrl-C or SIGTERM)")
+    return _conclude(run, handler, controller, run_dir, "booster gcs")
+
+
+def _conclude(run: Run, handler: logging.Handler, controller: str, run_dir: Path, command: str) -> int:
+    """However the run ended: the report, the log closed, the summary, and the exit code."""
     try:
         report = _finish(run, controller=controller)
     finally:
@@ -394,7 +391,7 @@ def gcs(args: argparse.Namespace) -> int:
         handler.close()
     print(summary_text(report, str(run_dir)), flush=True)
     if report["outcome"] == "error":
-        print(f"booster gcs: {report['outcome_reason']}", file=sys.stderr)
+        print(f"{command}: {report['outcome_reason']}", file=sys.stderr)
     return _exit_code(run, report)
 
 
