@@ -30,12 +30,13 @@ from dataclasses import dataclass, replace  # noqa: E402
 import numpy as np  # noqa: E402
 import osqp  # noqa: E402
 
-from booster.frames import Vec3, quat_from_euler_rad, quat_multiply, thesis_pitch_rad  # noqa: E402
+from booster.frames import thesis_pitch_rad  # noqa: E402
 from booster.mission import load_mission  # noqa: E402
 from fsw.attitude_mpc import THESIS_SETTINGS, AttitudeMpc, MpcSettings  # noqa: E402
-from fsw.control import AttitudeController, AttitudeGains  # noqa: E402
+from fsw.control import AttitudeController, AttitudeGains, attitude_gains  # noqa: E402
 from fsw.params import ParamStore  # noqa: E402
 from fsw.vehicle_model import VehicleModel  # noqa: E402
+from tests.fsw.rigid_body import RigidBody, pitch_axis, pitch_quat  # noqa: E402
 
 THESIS_PITCH = REPO_ROOT / "missions" / "thesis_pitch.yaml"
 TARGET_P99_MS = 1.0  # issue 5: horizon >= 20 at >= 50 Hz, solve p99 under 1 ms
@@ -53,31 +54,6 @@ def pitch_profile_rad(t_s: float) -> float:
     if t_s < hold_end:
         return math.radians(175.0)
     return math.radians(max(90.0, 175.0 - 5.0 * (t_s - hold_end)))
-
-
-def pitch_axis(theta_rad: float) -> Vec3:
-    return math.cos(theta_rad), 0.0, -math.sin(theta_rad)
-
-
-class RigidBody:
-    def __init__(self, theta_rad: float, inertia_kg_m2: tuple[float, float, float]) -> None:
-        self.q = np.array(quat_from_euler_rad(0.0, theta_rad, 0.0))
-        self.omega = np.zeros(3)
-        self.inertia = np.array(inertia_kg_m2)
-
-    def _f(self, q: np.ndarray, w: np.ndarray, m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        q_dot = 0.5 * np.array(quat_multiply((q[0], q[1], q[2], q[3]), (0.0, w[0], w[1], w[2])))
-        return q_dot, (m - np.cross(w, self.inertia * w)) / self.inertia
-
-    def step(self, m: np.ndarray, dt: float) -> None:
-        q, w = self.q, self.omega
-        k1 = self._f(q, w, m)
-        k2 = self._f(q + 0.5 * dt * k1[0], w + 0.5 * dt * k1[1], m)
-        k3 = self._f(q + 0.5 * dt * k2[0], w + 0.5 * dt * k2[1], m)
-        k4 = self._f(q + dt * k3[0], w + dt * k3[1], m)
-        q = q + dt / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
-        self.omega = w + dt / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
-        self.q = q / np.linalg.norm(q)
 
 
 @dataclass(frozen=True, slots=True)
@@ -99,17 +75,8 @@ class Result:
 
 
 def pid_gains() -> AttitudeGains:
-    """The flight PID, from the parameter table as FlightSoftware._gains reads it: the fallback."""
-    p = ParamStore()
-    return AttitudeGains(
-        kp_per_s=p["ATT_KP"],
-        rate_max_rad_s=math.radians(p["ATT_RATE_MAX"]),
-        kr_per_s=p["ATT_KR"],
-        ki_per_s2=p["ATT_KI"],
-        i_max_rad_s2=p["ATT_I_MAX"],
-        roll_kd_per_s=p["ATT_ROLL_KD"],
-        stop_margin=p["ATT_STOP_MARGIN"],
-    )
+    """The flight PID, from the parameter table: the fallback."""
+    return attitude_gains(ParamStore())
 
 
 def fly(case: Case, inertia: tuple[float, float, float]) -> Result:
@@ -122,7 +89,7 @@ def fly(case: Case, inertia: tuple[float, float, float]) -> Result:
         case.moment_limit_n_m / inertia[1],
         case.moment_limit_n_m / inertia[2],
     )
-    body = RigidBody(pitch_profile_rad(0.0), inertia)
+    body = RigidBody(pitch_quat(pitch_profile_rad(0.0)), np.zeros(3), inertia)
     d = np.array((0.0, case.disturbance_n_m, 0.0))
     calls = round(DURATION_S / ts)
     solve_s, call_s, iterations, error = np.empty(calls), np.empty(calls), np.empty(calls), np.empty(calls)

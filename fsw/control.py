@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from booster.frames import Quat, Vec3, rotation_matrix
+from fsw.params import ParamStore
 
 
 def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -67,6 +68,19 @@ class AttitudeGains:
     i_max_rad_s2: float
     roll_kd_per_s: float
     stop_margin: float  # share of the estimated authority the rate shaping counts on for stopping
+
+
+def attitude_gains(params: ParamStore) -> AttitudeGains:
+    """The attitude gains from the parameter table (the flight's, the tests' and the benchmarks' alike)."""
+    return AttitudeGains(
+        kp_per_s=params["ATT_KP"],
+        rate_max_rad_s=math.radians(params["ATT_RATE_MAX"]),
+        kr_per_s=params["ATT_KR"],
+        ki_per_s2=params["ATT_KI"],
+        i_max_rad_s2=params["ATT_I_MAX"],
+        roll_kd_per_s=params["ATT_ROLL_KD"],
+        stop_margin=params["ATT_STOP_MARGIN"],
+    )
 
 
 @dataclass(frozen=True, slots=True)

@@ -14,7 +14,7 @@ from booster.frames import quat_from_euler_rad, rotation_matrix, thesis_pitch_ra
 from booster.mission import Mission
 from booster.protocol import N_CHANNELS, Channel, FlightMode
 from fsw.allocation import FIN, GAS, GIMBAL, N_U, FlightCondition, PinvAllocator, QpAllocator, effectiveness
-from fsw.control import AttitudeController, AttitudeGains, DisturbanceObserver
+from fsw.control import AttitudeController, AttitudeGains, DisturbanceObserver, attitude_gains
 from fsw.estimator import AltitudeReading, Ekf, GpsReading, ImuReading
 from fsw.guidance import Guidance, GuidanceOutput, NavState, along_track
 from fsw.params import ParamStore
@@ -101,16 +101,7 @@ class FlightSoftware:
         self.controls: list[float] = [0.0] * N_CHANNELS
 
     def _gains(self) -> AttitudeGains:
-        p = self.params
-        return AttitudeGains(
-            kp_per_s=p["ATT_KP"],
-            rate_max_rad_s=math.radians(p["ATT_RATE_MAX"]),
-            kr_per_s=p["ATT_KR"],
-            ki_per_s2=p["ATT_KI"],
-            i_max_rad_s2=p["ATT_I_MAX"],
-            roll_kd_per_s=p["ATT_ROLL_KD"],
-            stop_margin=p["ATT_STOP_MARGIN"],
-        )
+        return attitude_gains(self.params)
 
     def params_changed(self) -> None:
         self.attitude.gains = self._gains()

@@ -13,14 +13,16 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from booster.frames import Quat, Vec3, quat_from_euler_rad, quat_multiply, thesis_pitch_rad
+from booster.frames import Quat, Vec3, quat_from_euler_rad
 from fsw.attitude_mpc import THESIS_SETTINGS, AttitudeMpc, MpcSettings, pointing_errors_b
 from fsw.control import DisturbanceObserver, pointing_error_b
 from fsw.vehicle_model import VehicleModel
 from tests.conftest import make_mission
+from tests.fsw.rigid_body import RigidBody, pitch_axis, pitch_quat
+from tests.fsw.test_control import directions, unit_quats
 
 NON_FINITE = (math.nan, math.inf, -math.inf)
 # A generous budget and iteration bound: these tests are about the answer, not the clock.
@@ -37,66 +39,7 @@ def inertia() -> tuple[float, float, float]:
     return VehicleModel(make_mission("thesis_pitch")).inertia_kg_m2(228_000.0)
 
 
-def pitch_axis(theta_rad: float) -> Vec3:
-    """The stage axis at the thesis's pitch theta in the north-down plane."""
-    return math.cos(theta_rad), 0.0, -math.sin(theta_rad)
-
-
-def pitch_quat(theta_rad: float) -> Quat:
-    return quat_from_euler_rad(0.0, theta_rad, 0.0)
-
-
-class RigidBody:
-    """Euler's equations and quaternion kinematics, RK4: the truth the closed-loop tests fly against."""
-
-    def __init__(self, q: Quat, omega_b_rad_s: np.ndarray, inertia_kg_m2: tuple[float, float, float]) -> None:
-        self.q = np.array(q, dtype=float)
-        self.omega = np.array(omega_b_rad_s, dtype=float)
-        self.inertia_kg_m2 = inertia_kg_m2
-        self.inertia = np.array(inertia_kg_m2)
-
-    def _derivative(self, q: np.ndarray, w: np.ndarray, moment: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        q_dot = 0.5 * np.array(quat_multiply((q[0], q[1], q[2], q[3]), (0.0, w[0], w[1], w[2])))
-        w_dot = (moment - np.cross(w, self.inertia * w)) / self.inertia
-        return q_dot, w_dot
-
-    def step(self, moment_b_n_m: np.ndarray, dt: float) -> None:
-        q, w = self.q, self.omega
-        k1 = self._derivative(q, w, moment_b_n_m)
-        k2 = self._derivative(q + 0.5 * dt * k1[0], w + 0.5 * dt * k1[1], moment_b_n_m)
-        k3 = self._derivative(q + 0.5 * dt * k2[0], w + 0.5 * dt * k2[1], moment_b_n_m)
-        k4 = self._derivative(q + dt * k3[0], w + dt * k3[1], moment_b_n_m)
-        q = q + dt / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
-        self.omega = w + dt / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
-        self.q = q / np.linalg.norm(q)
-
-    @property
-    def quat(self) -> Quat:
-        return float(self.q[0]), float(self.q[1]), float(self.q[2]), float(self.q[3])
-
-    @property
-    def pitch_rad(self) -> float:
-        return thesis_pitch_rad(self.quat, 0.0)
-
-
 # --- the reference's pointing errors ------------------------------------------------------------------
-@st.composite
-def unit_quats(draw: st.DrawFn) -> Quat:
-    c = np.array(draw(st.tuples(*[st.floats(-1.0, 1.0)] * 4)))
-    n = float(np.linalg.norm(c))
-    assume(n > 0.1)
-    c /= n
-    return float(c[0]), float(c[1]), float(c[2]), float(c[3])
-
-
-@st.composite
-def directions(draw: st.DrawFn) -> Vec3:
-    c = np.array(draw(st.tuples(*[st.floats(-1.0, 1.0)] * 3)))
-    assume(float(np.linalg.norm(c)) > 0.1)
-    c *= draw(st.floats(0.01, 100.0))
-    return float(c[0]), float(c[1]), float(c[2])
-
-
 @given(q=unit_quats(), targets=st.lists(directions(), min_size=1, max_size=5))
 def test_vectorised_pointing_errors_match_the_pid_controllers(q: Quat, targets: list[Vec3]) -> None:
     """The MPC and the PID must measure the same error, or switching between them would kick the stage."""

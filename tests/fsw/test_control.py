@@ -11,7 +11,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from booster.frames import Quat, Vec3, body_x_ned, rotation_matrix
-from fsw.control import AttitudeController, AttitudeGains, DisturbanceObserver, Pid, pointing_error_b
+from fsw.control import AttitudeController, AttitudeGains, DisturbanceObserver, Pid, attitude_gains, pointing_error_b
 from fsw.params import ParamStore
 from fsw.vehicle_model import VehicleModel
 from tests.conftest import make_mission
@@ -40,17 +40,8 @@ def directions(draw: st.DrawFn) -> Vec3:
 
 
 def default_gains() -> AttitudeGains:
-    """The flight gains, read from the parameter table the way FlightSoftware._gains does."""
-    p = ParamStore()
-    return AttitudeGains(
-        kp_per_s=p["ATT_KP"],
-        rate_max_rad_s=math.radians(p["ATT_RATE_MAX"]),
-        kr_per_s=p["ATT_KR"],
-        ki_per_s2=p["ATT_KI"],
-        i_max_rad_s2=p["ATT_I_MAX"],
-        roll_kd_per_s=p["ATT_ROLL_KD"],
-        stop_margin=p["ATT_STOP_MARGIN"],
-    )
+    """The flight gains, from the parameter table."""
+    return attitude_gains(ParamStore())
 
 
 gains_strategy = st.builds(
