@@ -70,6 +70,7 @@ N_V = 3  # (M_x, M_y, M_z) / I
 _E = slice(0, 3)
 _W = slice(3, 6)
 _OSQP_NO_TIME_LIMIT_S = 1e10  # OSQP 1.x's own default: no limit
+_NO_INFEASIBILITY_CHECK = 1e-30  # the certificates never pass: the QP cannot be infeasible
 _SERIES_ORDER = 4  # terms of the K Ts series in the discretisation (module docstring)
 
 
@@ -320,6 +321,10 @@ class AttitudeMpc:
             polishing=False,
             eps_abs=s.eps_abs,
             eps_rel=s.eps_rel,
+            # The QP is feasible by construction (free states, non-empty boxes); with authorities of a few
+            # 1e-5 rad/s^2 OSQP's default certificate tolerance declared it infeasible (hypothesis found it).
+            eps_prim_inf=_NO_INFEASIBILITY_CHECK,
+            eps_dual_inf=_NO_INFEASIBILITY_CHECK,
             max_iter=s.max_iter,
             check_termination=s.check_termination,
             rho=s.rho,

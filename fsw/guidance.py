@@ -14,6 +14,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,7 +22,7 @@ import numpy as np
 from booster.frames import Vec3, rotation_matrix
 from fsw.landing_planner import DescentReference, LateralPlan, LateralPlanner, PlannerWeights
 from fsw.params import ParamStore
-from fsw.vehicle_model import VehicleModel, air_density_kg_m3, speed_of_sound_m_s
+from fsw.vehicle_model import VehicleModel, air_density_kg_m3
 
 LIFT_JOIN_DEG = 15.0  # the vehicle's lift ramp below eq. 20's range (the plant reads the file the same way)
 LANDING_THRUST_MARGIN = 0.8  # of one engine's full-thrust deceleration, kept for the feedback
@@ -29,6 +30,10 @@ LATERAL_GAIN_SOFT = 8.0  # m/s^2 per rad: below this net lateral gain the landin
 FIN_AXIAL_COEFFICIENT = 0.2  # eq. 28: pressure + interference drag of one fin, the skin friction aside
 PLAN_PROFILE_POINTS = 65  # heights at which the time along the speed profile is integrated
 PLAN_MIN_TIME_TO_GO_S = 1.0  # below this the plan is not re-solved (its steps would shrink to nothing)
+DRAG_SCALE_MIN_M_S2 = 0.5  # drag below this is not measured (accelerometer bias and noise would dominate)
+DRAG_SCALE_LIMITS = (0.7, 1.5)  # the measured drag against the model's, as far as it is believed
+DRAG_SCALE_TAU_S = 2.0  # low-pass of the measured drag ratio
+STEER_PROBE_M_S2 = 1.0  # sideways push of the steering's sensitivity coasts (the response is near linear)
 
 
 @dataclass(frozen=True, slots=True)
@@ -56,6 +61,13 @@ class NavState:
     def feet_height_m(self) -> float:
         """Height of the base above the deck, the stage taken as upright (what matters near the deck)."""
         return self.alt_m - self.x_cm_m
+
+    def lowest_foot_height_m(self, footprint_radius_m: float) -> float:
+        """Height of the lowest foot, the tilt included: at 5 deg one foot of a 9 m footprint hangs 0.8 m
+        below the base, and it is the one that meets the deck."""
+        x_axis = np.array(rotation_matrix(self.q_wxyz))[:, 0]
+        tilt_sin = math.sqrt(float(x_axis[0] ** 2 + x_axis[1] ** 2))
+        return self.alt_m + self.x_cm_m * float(x_axis[2]) - footprint_radius_m * tilt_sin
 
 
 @dataclass(frozen=True, slots=True)
@@ -92,13 +104,35 @@ class Impact:
     time_to_go_s: float
 
 
-def predict_impact(model: VehicleModel, nav: NavState, fins_out: bool, dt_s: float = 0.5) -> Impact:
-    """Where, how fast and in how long a coasting stage meets the deck: point mass, gravity and the axial drag
-    of an engines-first stage in the FSW's exponential atmosphere. Heun's method; a few hundred steps."""
+@dataclass(frozen=True, slots=True)
+class Prediction:
+    impact: Impact  # where a coasting stage meets the deck
+    ignition: Impact | None  # where the landing burn will light on the way (None: not before the deck)
+
+
+IgnitionMargin = Callable[[np.ndarray, np.ndarray], float]  # (pos, vel) -> > 0 once the burn is due
+
+
+def predict_impact(
+    model: VehicleModel,
+    nav: NavState,
+    fins_out: bool,
+    dt_s: float = 0.5,
+    drag_scale: float = 1.0,
+    ignition_margin: IgnitionMargin | None = None,
+) -> Prediction:
+    """Where, how fast and in how long a coasting stage meets the deck, and the state at which the landing
+    burn lights on the way (the first step where `ignition_margin` turns positive, interpolated): point mass,
+    gravity and the axial drag of an engines-first stage in the FSW's exponential atmosphere, scaled by what
+    the accelerometers measured. Heun's method; a few hundred steps."""
     cd_area = model.axial_drag_area_m2 + (4.0 * FIN_AXIAL_COEFFICIENT * model.fin_area_m2 if fins_out else 0.0)
-    k = 0.5 * cd_area / nav.mass_kg
+    k = 0.5 * drag_scale * cd_area / nav.mass_kg
     p = nav.pos_ned_m.astype(float).copy()
     v = nav.vel_ned_m_s.astype(float).copy()
+    ignition: Impact | None = None
+    margin = ignition_margin(p, v) if ignition_margin is not None else -math.inf
+    if margin > 0.0:
+        ignition = Impact(p.copy(), v.copy(), 0.0)
 
     def accel(p_: np.ndarray, v_: np.ndarray) -> np.ndarray:
         alt = -float(p_[2])
@@ -112,11 +146,74 @@ def predict_impact(model: VehicleModel, nav: NavState, fins_out: bool, dt_s: flo
         a1 = accel(p1, v1)
         p_next = p + 0.5 * (v + v1) * dt_s
         v_next = v + 0.5 * (a0 + a1) * dt_s
+        if ignition is None and ignition_margin is not None:
+            margin_next = ignition_margin(p_next, v_next)
+            if margin_next > 0.0:
+                share = margin / (margin - margin_next) if margin < margin_next else 1.0
+                share = min(max(share, 0.0), 1.0)
+                ignition = Impact(p + (p_next - p) * share, v + (v_next - v) * share, (step + share) * dt_s)
+            margin = margin_next
         if p_next[2] >= 0.0:
             fraction = -p[2] / (p_next[2] - p[2]) if p_next[2] != p[2] else 1.0
-            return Impact(p + (p_next - p) * fraction, v + (v_next - v) * fraction, (step + fraction) * dt_s)
+            impact = Impact(p + (p_next - p) * fraction, v + (v_next - v) * fraction, (step + fraction) * dt_s)
+            return Prediction(impact, ignition)
         p, v = p_next, v_next
-    return Impact(p, v, 4000 * dt_s)
+    return Prediction(Impact(p, v, 4000 * dt_s), ignition)
+
+
+@dataclass(frozen=True, slots=True)
+class Steering:
+    """The coasting state at the aim time and how a sideways acceleration from now changes it: per horizontal
+    axis, the response of (position, velocity) to a constant 1 m/s^2 and to one ramping from 0 to 1 m/s^2."""
+
+    pos_ned_m: np.ndarray
+    vel_ned_m_s: np.ndarray
+    response: np.ndarray  # 2 x 2: rows position (m), velocity (m/s); columns constant, ramp
+
+
+def steering_response(
+    model: VehicleModel, nav: NavState, fins_out: bool, horizon_s: float, drag_scale: float = 1.0, dt_s: float = 0.5
+) -> Steering:
+    """Three coasts side by side, as in `predict_impact`: the free one, one pushed sideways by a constant
+    acceleration and one by a ramping acceleration (the same push on both horizontal axes; each axis's own
+    response is read, the cross terms being second order). Drag damps the sideways speed, so the answer is
+    not the double integrator's."""
+    cd_area = model.axial_drag_area_m2 + (4.0 * FIN_AXIAL_COEFFICIENT * model.fin_area_m2 if fins_out else 0.0)
+    k = 0.5 * drag_scale * cd_area / nav.mass_kg
+    p = np.tile(nav.pos_ned_m.astype(float), (3, 1))
+    v = np.tile(nav.vel_ned_m_s.astype(float), (3, 1))
+    steps = max(1, math.ceil(horizon_s / dt_s))
+    dt = horizon_s / steps
+    probe = STEER_PROBE_M_S2
+    push = np.array([[0.0, 0.0, 0.0], [probe, probe, 0.0], [probe, probe, 0.0]])
+    ramp_rows = np.array([[0.0], [0.0], [1.0]])
+
+    def accel(p_: np.ndarray, v_: np.ndarray, t_s: float) -> np.ndarray:
+        rho = np.array([air_density_kg_m3(-float(z)) for z in p_[:, 2]])
+        speed = np.sqrt(np.einsum("ij,ij->i", v_, v_))
+        g = np.array([model.gravity_m_s2(-float(z)) for z in p_[:, 2]])
+        scale = 1.0 + ramp_rows * (t_s / horizon_s - 1.0)  # 1 for the constant push, t/T for the ramp
+        a = -(k * rho * speed)[:, None] * v_ + push * scale
+        a[:, 2] += g
+        return a
+
+    for step in range(steps):
+        t = step * dt
+        a0 = accel(p, v, t)
+        p1, v1 = p + v * dt, v + a0 * dt
+        a1 = accel(p1, v1, t + dt)
+        p = p + 0.5 * (v + v1) * dt
+        v = v + 0.5 * (a0 + a1) * dt
+    response = (
+        np.array(
+            [
+                [(p[1, :2] - p[0, :2]).mean(), (p[2, :2] - p[0, :2]).mean()],
+                [(v[1, :2] - v[0, :2]).mean(), (v[2, :2] - v[0, :2]).mean()],
+            ]
+        )
+        / STEER_PROBE_M_S2
+    )
+    return Steering(p[0].copy(), v[0].copy(), response)
 
 
 def along_track(heading_rad: float, horizontal: np.ndarray) -> float:
@@ -136,6 +233,9 @@ class Guidance:
         self._burn_tilt = np.zeros(2)
         self._burn_sign = 0.0
         self._predicted_at_s = 0.0
+        self.ignition: Impact | None = None  # predicted state at the landing burn's ignition
+        self.steering: Steering | None = None  # the coast to the ignition and its response to a sideways push
+        self.drag_scale = 1.0  # measured drag / modelled drag (aero descent)
         self._tilt = np.zeros(2)  # aero steering: nose offset from retrograde, horizontal NED (tan of angle)
         # Body normal force per radian of angle of attack near axial flow (per unit dynamic pressure): the
         # lift ramp's slope below eq. 20's range plus CD0 (the vehicle file's coefficients).
@@ -154,10 +254,24 @@ class Guidance:
         self._lean_accel = np.zeros(2)  # the horizontal thrust specific force commanded last
 
     def update_impact(self, nav: NavState, fins_out: bool) -> np.ndarray:
-        impact = predict_impact(self.model, nav, fins_out)
+        mass, x_cm = nav.mass_kg, nav.x_cm_m
+
+        ceiling_m = self.params["SEQ_LAND_MAX_ALT"]
+
+        def margin(p_: np.ndarray, v_: np.ndarray) -> float:
+            if -float(p_[2]) > ceiling_m:
+                return -1.0  # the sequencer never lights the burn up there
+            return self._ignition_margin_m_s(-float(p_[2]) - x_cm, float(v_[2]), mass)
+
+        prediction = predict_impact(self.model, nav, fins_out, drag_scale=self.drag_scale, ignition_margin=margin)
+        impact = prediction.impact
         self.impact_ned_m, self.time_to_go_s = impact.pos_ned_m, impact.time_to_go_s
         self.impact_vel_ned_m_s = impact.vel_ned_m_s
+        self.ignition = prediction.ignition
         self._predicted_at_s = nav.t_s
+        aim = prediction.ignition if prediction.ignition is not None else impact
+        horizon = max(aim.time_to_go_s, self.params["GDN_AERO_TGO_MIN"])
+        self.steering = steering_response(self.model, nav, fins_out, horizon, self.drag_scale)
         return self.impact_ned_m
 
     def impact_error_m(self) -> np.ndarray:
@@ -165,6 +279,17 @@ class Guidance:
         if self.impact_ned_m is None:
             return np.zeros(2)
         return self.target_ned_m[:2] - self.impact_ned_m[:2]
+
+    def observe_drag(self, nav: NavState, dt_s: float) -> None:
+        """With the engines off, the accelerometers feel the drag itself: its ratio to the FSW's model (the fins'
+        induced drag, the angle of attack, the air's departure from the standard) scales the prediction. Low-passed, and
+        only where the drag is large enough to measure."""
+        modelled = self.drag_n(nav, scaled=False) / nav.mass_kg
+        if modelled < DRAG_SCALE_MIN_M_S2 or nav.speed_m_s < 1.0:
+            return
+        felt = -float(nav.specific_force_ned_m_s2 @ nav.vel_ned_m_s) / nav.speed_m_s
+        ratio = min(max(felt / modelled, DRAG_SCALE_LIMITS[0]), DRAG_SCALE_LIMITS[1])
+        self.drag_scale += min(1.0, dt_s / DRAG_SCALE_TAU_S) * (ratio - self.drag_scale)
 
     def coast(self, nav: NavState) -> GuidanceOutput:
         return GuidanceOutput(_vec3(retrograde(nav)), 0.0, 0, False, False, True)
@@ -176,19 +301,29 @@ class Guidance:
         return GuidanceOutput(_vec3(retrograde(nav)), thrust, engines, True, False, True)
 
     def aero_descent(self, nav: NavState, dt_s: float) -> GuidanceOutput:
-        """Steer the predicted impact onto the target, arriving with no sideways speed: the zero-effort-miss and
-        zero-effort-velocity law a = 6 ZEM / t^2 - 2 ZEV / t (times GDN_AERO_K), over the time to go to the
-        ignition, from the drag-aware prediction. It is compared with the acceleration the accelerometers feel, and the
-        nose's tilt from retrograde is integrated on the difference: the loop finds the angle of attack the
-        air really needs, wind included, without a model of either. Tilting the nose towards -e pushes
-        the stage towards e (the normal force opposes the crossflow)."""
+        """Steer the state at the landing burn's ignition onto the target with no sideways speed: the burn
+        then starts over the deck, and its plan has only the residuals to fly. The zero-effort-miss and
+        zero-effort-velocity law a = 6 ZEM / t^2 - 2 ZEV / t (times GDN_AERO_K) over the time to go to the
+        ignition, from the drag-aware prediction (the coasting impact stands in while no ignition is predicted). It
+        is compared with the acceleration the accelerometers feel, and the nose's tilt from retrograde is
+        integrated on the difference: the loop finds the angle of attack the air really needs, wind included,
+        without a model of either. Tilting the nose towards -e pushes the stage towards e (the normal force
+        opposes the crossflow)."""
         p = self.params
+        self.observe_drag(nav, dt_s)
         axis = retrograde(nav)
-        error = self.impact_error_m()
-        miss_m = float(np.linalg.norm(error))
-        t_go = max(self.time_to_go_s - (nav.t_s - self._predicted_at_s), 5.0)
-        zev = -self.impact_vel_ned_m_s[:2]
-        wanted = p["GDN_AERO_K"] * (6.0 * error / (t_go * t_go) + 2.0 * zev / t_go)
+        steering = self.steering
+        if steering is not None:
+            # Per axis: the constant and ramping pushes that bring the coast to the target, stopped sideways.
+            miss = np.vstack([self.target_ned_m[:2] - steering.pos_ned_m[:2], -steering.vel_ned_m_s[:2]])
+            try:
+                pushes = np.linalg.solve(steering.response, miss)
+                wanted = p["GDN_AERO_K"] * pushes[0]
+            except np.linalg.LinAlgError:
+                wanted = np.zeros(2)
+        else:
+            wanted = np.zeros(2)
+        miss_m = float(np.linalg.norm(self.impact_error_m()))
         size = float(np.linalg.norm(wanted))
         if size > p["GDN_AERO_MAXACC"]:
             wanted *= p["GDN_AERO_MAXACC"] / size
@@ -266,16 +401,23 @@ class Guidance:
         v_sq += 2.0 * a_ref * max(h - blend, 0.0)
         return math.sqrt(v_sq)
 
+    def _ignition_margin_m_s(self, feet_height_m: float, v_down_m_s: float, mass_kg: float) -> float:
+        """How much faster the fall is than the speed profile at the height it will be at once the engine
+        has lit (positive: the burn is due)."""
+        v_down = max(v_down_m_s, 0.0)
+        height_at_light = feet_height_m - v_down * self.model.ignition_delay_s
+        return v_down - self.speed_profile_m_s(height_at_light, mass_kg)
+
     def ignition_due(self, nav: NavState) -> bool:
         """The fall reaches the speed profile at the height it will be at once the engine has lit."""
-        v_down = max(float(nav.vel_ned_m_s[2]), 0.0)
-        height_at_light = nav.feet_height_m() - v_down * self.model.ignition_delay_s
-        return v_down >= self.speed_profile_m_s(height_at_light, nav.mass_kg)
+        return self._ignition_margin_m_s(nav.feet_height_m(), float(nav.vel_ned_m_s[2]), nav.mass_kg) >= 0.0
 
-    def drag_n(self, nav: NavState) -> float:
-        """Axial drag of the engines-first stage with its fins out, from the FSW's model."""
+    def drag_n(self, nav: NavState, scaled: bool = True) -> float:
+        """Axial drag of the engines-first stage with its fins out, from the FSW's model (times the measured
+        scale unless `scaled` is off)."""
         cd_area = self.model.axial_drag_area_m2 + 4.0 * FIN_AXIAL_COEFFICIENT * self.model.fin_area_m2
-        return 0.5 * air_density_kg_m3(nav.alt_m) * nav.speed_m_s**2 * cd_area
+        scale = self.drag_scale if scaled else 1.0
+        return 0.5 * scale * air_density_kg_m3(nav.alt_m) * nav.speed_m_s**2 * cd_area
 
     def tilt_limit_rad(self, height_m: float) -> float:
         """The lean allowed shrinks with height, so the stage is upright and still before the legs touch."""
@@ -289,19 +431,19 @@ class Guidance:
         alt = height_m + self.model.x_cm_m(mass_kg)
         g = self.model.gravity_m_s2(alt)
         cd_area = self.model.axial_drag_area_m2 + 4.0 * FIN_AXIAL_COEFFICIENT * self.model.fin_area_m2
-        drag = 0.5 * air_density_kg_m3(alt) * speed_m_s * speed_m_s * cd_area / mass_kg
+        drag = 0.5 * self.drag_scale * air_density_kg_m3(alt) * speed_m_s * speed_m_s * cd_area / mass_kg
         return max(g + self.profile_deceleration_m_s2(height_m, mass_kg) - drag, 0.2 * g)
 
     def _lean_effectiveness(
         self, alt_m: float, speed_m_s: float, thrust_n: float, planned_thrust_n: float
     ) -> tuple[float, float]:
         """Net horizontal force per unit of the planned thrust's horizontal share, i.e. per radian of lean times
-        the planned thrust: the thrust acting, less the lift across the flow the lean causes (body and the
-        four fins, whose normal forces add up to twice one fin's in any direction), and the crossflow's
-        damping force per m/s of horizontal speed."""
+        the planned thrust: the thrust acting, less the body's lift across the flow the lean causes, and the
+        crossflow's damping force per m/s of horizontal speed. The grid fins' lift is left out: they sit 26 m
+        from the centre of mass, so the attitude loop trims them to the moment it needs, and the force that
+        comes with it is small (measured in the plant: under a tenth of the body's at 15 deg of lean)."""
         rho = air_density_kg_m3(alt_m)
-        mach = speed_m_s / speed_of_sound_m_s(alt_m)
-        area = self._lift_area_per_rad_m2 + 2.0 * self.model.fin_area_m2 * self.model.fin_slope_per_rad(mach)
+        area = self._lift_area_per_rad_m2
         lift = 0.5 * rho * speed_m_s * speed_m_s * area
         c = (thrust_n - lift) / planned_thrust_n if planned_thrust_n > 0.0 else 0.0
         return c, lift / max(speed_m_s, 1.0)
@@ -382,7 +524,8 @@ class Guidance:
         """What the horizontal accelerometers feel beyond the planner's model (wind, fins, model error),
         low-passed: the plan carries it as a constant push, which makes it offset-free. The thrust's own
         direction (body axis and gimbal) is modelled: the gimbal's sideways kick while the stage turns is the
-        attitude loop's doing, not a disturbance."""
+        attitude loop's doing, not a disturbance. Not observed in the aero descent: there the grid fins steer
+        with forces of their own, and seeding the burn with that estimate threw one stage 24 m off."""
         if thrust_now_n <= 0.0:
             return
         x_axis = np.array(rotation_matrix(nav.q_wxyz))[:, 0]
@@ -404,7 +547,7 @@ class Guidance:
     ) -> GuidanceOutput:
         """Vertical: track the speed profile. Horizontal: the plan's lean, or the feedback law without one."""
         p = self.params
-        h = max(nav.feet_height_m(), 0.0)
+        h = max(nav.lowest_foot_height_m(self.model.legs_footprint_m if legs else 0.0), 0.0)
         # The profile's deck lies a margin below the estimated one: a stage that cannot hover and stops a
         # little above the deck climbs away.
         h_profile = h + p["GDN_DECK_MARGIN"]

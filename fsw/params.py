@@ -39,9 +39,12 @@ _DEFS: Final = (
     # --- guidance ---------------------------------------------------------------------------------------
     ParamDef("GDN_ENTRY_ENG", 3.0, 1.0, 3.0, "", "engines lit in the entry burn (1 or 3)"),
     ParamDef("GDN_ENTRY_AIM_M", 0.0, -50_000.0, 50_000.0, "m", "entry burn aims this far past the target"),
-    ParamDef("GDN_AERO_K", 1.5, 0.0, 5.0, "", "aero steering: gain on the acceleration that closes the miss"),
+    ParamDef("GDN_AERO_K", 1.0, 0.0, 5.0, "", "aero steering: gain on the push that closes the miss"),
     ParamDef("GDN_AERO_KI", 0.04, 0.0, 0.2, "rad/m", "aero steering: tilt rate per m/s2 of acceleration error"),
     ParamDef("GDN_AERO_MAXACC", 6.0, 0.0, 30.0, "m/s2", "largest lateral acceleration the aero steering asks"),
+    ParamDef(
+        "GDN_AERO_TGO_MIN", 10.0, 1.0, 60.0, "s", "aero steering: its gains stop growing at this time to ignition"
+    ),
     ParamDef("GDN_AERO_MAXAOA", 15.0, 0.0, 25.0, "deg", "largest tilt from retrograde the aero steering asks"),
     # Above what the throttle floor gives a near-empty stage at terminal speed (drag ~ weight there): the
     # profile stays reachable from below, so a stage that cannot hover never stops short of the deck.

@@ -1,7 +1,7 @@
 """The flight software's own model of the stage and its environment.
 
-Deliberately not the plant's: a simpler atmosphere (the thesis's exponential density, eq. 22, with a tabulated
-speed of sound), small-angle actuator effectiveness, and mass from integrating the commanded thrust. Model
+Deliberately not the plant's: a coarse standard-atmosphere table (density and speed of sound) whatever
+atmosphere the plant flies, small-angle actuator effectiveness, and mass from integrating the commanded thrust. Model
 error between this and the plant is part of what the controllers must tolerate.
 """
 
@@ -14,15 +14,37 @@ from dataclasses import dataclass
 from booster.mission import Mission
 
 G0_M_S2 = 9.80665
-RHO0_KG_M3 = 1.225426  # eq. 22
-SCALE_HEIGHT_M = 7254.24  # eq. 22
+# Density against altitude (m, kg/m^3): the US Standard Atmosphere 1976, tabulated coarsely and interpolated
+# in its logarithm (within 1.6 % of the full model below 86 km). The thesis's exponential (eq. 22) is up to a
+# third too thin at 8-16 km, which moved the predicted impact by a kilometre in the aero descent.
+_DENSITY_ALT_M = (
+    0.0, 1_000.0, 2_000.0, 3_000.0, 4_000.0, 5_000.0, 6_000.0, 8_000.0, 10_000.0, 12_000.0, 14_000.0,
+    16_000.0, 18_000.0, 20_000.0, 22_000.0, 25_000.0, 30_000.0, 35_000.0, 40_000.0, 45_000.0, 50_000.0,
+    55_000.0, 60_000.0, 65_000.0, 70_000.0, 75_000.0, 80_000.0, 86_000.0,
+)  # fmt: skip
+_DENSITY_KG_M3 = (
+    1.225, 1.112, 1.007, 0.9093, 0.8193, 0.7364, 0.6601, 0.5258, 0.4135, 0.3119, 0.2279, 0.1665, 0.1216,
+    0.08891, 0.06451, 0.04008, 0.01841, 0.008463, 0.003996, 0.001966, 0.001027, 0.0005681, 0.0003097,
+    0.0001632, 8.283e-05, 3.992e-05, 1.846e-05, 6.958e-06,
+)  # fmt: skip
+_LOG_DENSITY = tuple(math.log(r) for r in _DENSITY_KG_M3)
+# Above the table: the top layers' scale height.
+_TOP_SCALE_HEIGHT_M = (_DENSITY_ALT_M[-1] - _DENSITY_ALT_M[-2]) / (_LOG_DENSITY[-2] - _LOG_DENSITY[-1])
 # Speed of sound against altitude (m, m/s): the standard atmosphere's shape, coarsely.
 _SOUND_ALT_M = (0.0, 11_000.0, 20_000.0, 32_000.0, 47_000.0, 51_000.0, 71_000.0, 86_000.0)
 _SOUND_M_S = (340.3, 295.1, 295.1, 301.7, 329.8, 329.8, 293.4, 274.1)
 
 
 def air_density_kg_m3(alt_m: float) -> float:
-    return RHO0_KG_M3 * math.exp(-max(alt_m, -500.0) / SCALE_HEIGHT_M)
+    if alt_m >= _DENSITY_ALT_M[-1]:
+        return _DENSITY_KG_M3[-1] * math.exp(-(alt_m - _DENSITY_ALT_M[-1]) / _TOP_SCALE_HEIGHT_M)
+    if alt_m <= 0.0:  # below the deck (a sensor glitch): the lowest layer's slope, bounded
+        slope = (_LOG_DENSITY[0] - _LOG_DENSITY[1]) / _DENSITY_ALT_M[1]
+        return math.exp(_LOG_DENSITY[0] + slope * min(-alt_m, 500.0))
+    i = bisect.bisect_right(_DENSITY_ALT_M, alt_m) - 1
+    x0, x1 = _DENSITY_ALT_M[i], _DENSITY_ALT_M[i + 1]
+    share = (alt_m - x0) / (x1 - x0)
+    return math.exp(_LOG_DENSITY[i] + (_LOG_DENSITY[i + 1] - _LOG_DENSITY[i]) * share)
 
 
 def speed_of_sound_m_s(alt_m: float) -> float:
