@@ -578,14 +578,17 @@ class Guidance:
 
     def _terminal_hold(self, nav: NavState, vertical: float) -> np.ndarray:
         """Below the low gate: the plan has put the stage over the target, slow and upright; what is left is
-        to stay there, gently (the stage turns slowly), by damping the sideways speed (the disturbance the
-        accelerometers saw is leant against)."""
+        to stay there, gently (the stage turns slowly), by damping the sideways speed towards a creep back to
+        the target (the disturbance the accelerometers saw is leant against). The creep is capped at
+        GDN_TERM_VMAX: a plain position gain on a stage 23 m off had it cross the deck at 1.9 m/s, and the
+        touchdown allows 1."""
         p = self.params
-        wanted = (
-            -p["GDN_TERM_KV"] * nav.vel_ned_m_s[:2]
-            - p["GDN_TERM_KP"] * (nav.pos_ned_m[:2] - self.target_ned_m[:2])
-            - self._lateral_disturbance
-        )
+        offset = nav.pos_ned_m[:2] - self.target_ned_m[:2]
+        creep = -p["GDN_TERM_KP"] / max(p["GDN_TERM_KV"], 1e-6) * offset
+        size = float(np.linalg.norm(creep))
+        if size > p["GDN_TERM_VMAX"]:
+            creep *= p["GDN_TERM_VMAX"] / size
+        wanted = -p["GDN_TERM_KV"] * (nav.vel_ned_m_s[:2] - creep) - self._lateral_disturbance
         return wanted / vertical
 
     def _lateral_feedback(self, nav: NavState, h: float, vertical: float, tilt_max: float, dt_s: float) -> np.ndarray:

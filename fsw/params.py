@@ -71,6 +71,7 @@ _DEFS: Final = (
     ParamDef("GDN_GATE_H_M", 40.0, 0.0, 500.0, "m", "landing plan ends at this height; below it the terminal hold"),
     ParamDef("GDN_TERM_KV", 0.6, 0.0, 5.0, "1/s", "terminal hold: sideways speed to acceleration"),
     ParamDef("GDN_TERM_KP", 0.05, 0.0, 2.0, "1/s2", "terminal hold: distance off the target to acceleration"),
+    ParamDef("GDN_TERM_VMAX", 0.4, 0.0, 2.0, "m/s", "terminal hold: fastest creep back towards the target"),
     ParamDef("GDN_PLAN_LAG_S", 0.8, 0.05, 5.0, "s", "landing plan: lag of the stage's lean behind the command"),
     ParamDef("GDN_PLAN_CMIN", 0.25, 0.0, 1.0, "", "landing plan: lean effectiveness above which the model is trusted"),
     ParamDef("GDN_PLAN_WUNTR", 10.0, 0.0, 1.0e5, "", "landing plan: extra effort weight where it is not trusted"),
