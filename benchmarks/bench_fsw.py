@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 REPO = Path(__file__).resolve().parents[1]
+ACCURACY_M = 10.0  # issue 3: within 10 m of the target (the mission's accuracy_radius_m)
 sys.path.insert(0, str(REPO))  # run as a script from anywhere
 
 from groundstation.nav_check import NavErrors, nav_errors  # noqa: E402
@@ -100,11 +101,21 @@ def main() -> None:
                 f"{run.nav.attitude_max_deg:.2f}", f"{run.nav.nees_mean:.2f}",
             )  # fmt: skip
             print(" ".join(f"{c:>8}" for c in cells))
-        landed = sum(1 for r in runs if r.verdict["outcome"] == "landed")
+        landed = [r for r in runs if r.verdict["outcome"] == "landed"]
+        accurate = [r for r in landed if r.touchdown.get("miss_distance_m", nan) <= ACCURACY_M]
         if runs:
             rtf = statistics.median(float(r.verdict.get("mission_time_s", 0.0)) / r.wall_s for r in runs)
+            for name in ("vertical_speed_m_s", "horizontal_speed_m_s", "tilt_deg", "miss_distance_m"):
+                values = [float(r.touchdown[name]) for r in runs if name in r.touchdown]
+                if values:
+                    print(
+                        f"touchdown {name}: median {statistics.median(values):.2f}, "
+                        f"worst {max(values):.2f} over {len(values)} flights"
+                    )
             print(
-                f"landed {landed} of {len(runs)} (target: all); real-time factor median {rtf:.1f}x (target >= 20x); "
+                f"landed (the mission's limits, on the deck) {len(landed)} of {len(runs)}; landed within "
+                f"{ACCURACY_M:g} m of the target (issue 3) {len(accurate)} of {len(runs)} (target: all); "
+                f"real-time factor median {rtf:.1f}x (target >= 20x); "
                 f"FSW cycle p99 worst {max(r.loop['exec_time_p99_ms'] for r in runs):.3f} ms (target < 2 ms); "
                 f"allocation QP p99 worst {max(r.loop['alloc_solve_p99_ms'] for r in runs):.3f} ms (target < 0.3 ms); "
                 f"FSW peak RSS {max(r.fsw['peak_rss_mb'] for r in runs):.0f} MB (target < 200 MB)"

@@ -22,7 +22,7 @@ import numpy as np
 from booster.frames import Vec3, rotation_matrix
 from fsw.landing_planner import DescentReference, LateralPlan, LateralPlanner, PlannerWeights
 from fsw.params import ParamStore
-from fsw.vehicle_model import VehicleModel, air_density_kg_m3
+from fsw.vehicle_model import LEG_AZIMUTHS_RAD, VehicleModel, air_density_kg_m3
 
 LIFT_JOIN_DEG = 15.0  # the vehicle's lift ramp below eq. 20's range (the plant reads the file the same way)
 LANDING_THRUST_MARGIN = 0.8  # of one engine's full-thrust deceleration, kept for the feedback
@@ -63,11 +63,16 @@ class NavState:
         return self.alt_m - self.x_cm_m
 
     def lowest_foot_height_m(self, footprint_radius_m: float) -> float:
-        """Height of the lowest foot, the tilt included: at 5 deg one foot of a 9 m footprint hangs 0.8 m
-        below the base, and it is the one that meets the deck."""
-        x_axis = np.array(rotation_matrix(self.q_wxyz))[:, 0]
-        tilt_sin = math.sqrt(float(x_axis[0] ** 2 + x_axis[1] ** 2))
-        return self.alt_m + self.x_cm_m * float(x_axis[2]) - footprint_radius_m * tilt_sin
+        """Height of the lowest foot, the tilt included: at 5 deg a foot of a 9 m footprint can hang 0.8 m below
+        the base, and it is the one that meets the deck. The legs stand at LEG_AZIMUTHS_RAD about the body
+        axis, so a tilt between two of them lowers the lowest by less (overstating it stops the stage above
+        the deck, where one that cannot hover climbs away)."""
+        down = np.array(rotation_matrix(self.q_wxyz))[2]  # NED down component of the body axes
+        base_down = float(self.pos_ned_m[2]) - down[0] * self.x_cm_m
+        lowest_down = max(
+            base_down + footprint_radius_m * (down[1] * math.cos(a) + down[2] * math.sin(a)) for a in LEG_AZIMUTHS_RAD
+        )
+        return -lowest_down
 
 
 @dataclass(frozen=True, slots=True)

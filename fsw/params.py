@@ -67,7 +67,7 @@ _DEFS: Final = (
     ParamDef("GDN_PLAN_WTVEL", 3000.0, 0.0, 1.0e6, "1/s2", "landing plan: weight on sideways speed at touchdown"),
     ParamDef("GDN_PLAN_WTLEAN", 300.0, 0.0, 1.0e6, "s4/m2", "landing plan: weight on the lean left at touchdown"),
     ParamDef("GDN_PLAN_SETTLE", 2.0, 0.0, 10.0, "s", "landing plan: last seconds weighted as the touchdown itself"),
-    ParamDef("GDN_DECK_MARGIN", 0.25, 0.0, 5.0, "m", "landing burn: the speed profile's deck lies this far below"),
+    ParamDef("GDN_DECK_MARGIN", 0.5, 0.0, 5.0, "m", "landing burn: the speed profile's deck lies this far below"),
     ParamDef("GDN_GATE_H_M", 40.0, 0.0, 500.0, "m", "landing plan ends at this height; below it the terminal hold"),
     ParamDef("GDN_TERM_KV", 0.6, 0.0, 5.0, "1/s", "terminal hold: sideways speed to acceleration"),
     ParamDef("GDN_TERM_KP", 0.05, 0.0, 2.0, "1/s2", "terminal hold: distance off the target to acceleration"),
@@ -79,7 +79,7 @@ _DEFS: Final = (
     ParamDef("GDN_GLIDE_FLOOR", 3.0, 0.0, 100.0, "m", "landing plan: the glide cone's radius at the deck"),
     ParamDef("GDN_DIST_TAU", 1.0, 0.05, 10.0, "s", "landing burn: filter of the sideways push the model misses"),
     ParamDef("GDN_POS_FADE_H_M", 80.0, 1.0, 1000.0, "m", "height over which the position gain fades out"),
-    ParamDef("GDN_FINAL_ACC", 2.5, 0.5, 10.0, "m/s2", "deceleration at the deck (raised to the throttle floor)"),
+    ParamDef("GDN_FINAL_ACC", 1.5, 0.5, 10.0, "m/s2", "deceleration at the deck (raised to the throttle floor)"),
     ParamDef("GDN_BLEND_H_M", 150.0, 10.0, 2000.0, "m", "height over which the deceleration eases to the final one"),
     # --- attitude control (PID) ----------------------------------------------------------------------
     ParamDef("ATT_KP", 1.2, 0.0, 20.0, "1/s", "pointing error to body-rate command"),

@@ -66,6 +66,7 @@ class FinGeometry:
     e_r: tuple[float, float]
 
 
+LEG_AZIMUTHS_RAD = tuple(math.radians(a) for a in (0.0, 90.0, 180.0, 270.0))  # about body x, from body y
 FIN_AZIMUTHS_RAD = tuple(math.radians(45.0 + 90.0 * i) for i in range(4))
 FINS = tuple(FinGeometry(e_n=(-math.sin(a), math.cos(a)), e_r=(math.cos(a), math.sin(a))) for a in FIN_AZIMUTHS_RAD)
 

@@ -3,13 +3,21 @@
 from __future__ import annotations
 
 import copy
+import os
 from pathlib import Path
 from typing import Any
 
 import pytest
 import yaml
+from hypothesis import settings
 
 from booster.mission import Mission, parse_mission
+
+# The same examples on every run, so CI passes or fails on the code, not on the draw; HYPOTHESIS_PROFILE=explore
+# draws new ones (and keeps what it finds in .hypothesis/).
+settings.register_profile("ci", derandomize=True)
+settings.register_profile("explore", derandomize=False)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 REPO = Path(__file__).resolve().parents[1]
 MISSIONS = REPO / "missions"

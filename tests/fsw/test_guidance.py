@@ -1,0 +1,123 @@
+"""Guidance pieces against closed forms: the steering coasts' response, the ignition found on the way down,
+the FSW's density table against the plant's standard atmosphere, the lowest foot of a tilted stage, the
+measured drag scale and the terminal hold's capped creep."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from booster.frames import quat_from_euler_rad
+from fsw.guidance import Guidance, NavState, predict_impact, steering_response
+from fsw.params import ParamStore
+from fsw.vehicle_model import VehicleModel, air_density_kg_m3
+from plant.atmosphere import us76
+from tests.conftest import make_mission
+
+MODEL = VehicleModel(make_mission("f9_downrange"))
+UPRIGHT = quat_from_euler_rad(0.0, math.pi / 2.0, 0.0)  # body x (the nose) straight up
+
+
+def nav(
+    alt_m: float,
+    vel: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    q: tuple[float, float, float, float] = UPRIGHT,
+    specific_force: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    pos_ne_m: tuple[float, float] = (0.0, 0.0),
+) -> NavState:
+    return NavState(
+        t_s=0.0,
+        pos_ned_m=np.array([pos_ne_m[0], pos_ne_m[1], -alt_m]),
+        vel_ned_m_s=np.array(vel, dtype=float),
+        q_wxyz=q,
+        omega_b_rad_s=np.zeros(3),
+        mass_kg=30_000.0,
+        x_cm_m=15.0,
+        specific_force_ned_m_s2=np.array(specific_force, dtype=float),
+    )
+
+
+def test_steering_response_without_drag_is_the_double_integrators() -> None:
+    """With the drag scaled to nothing the coasts are a double integrator: a constant 1 m/s^2 for T moves
+    T^2 / 2 and adds T; a ramp from 0 to 1 m/s^2 moves T^2 / 6 and adds T / 2. Heun's method is exact for the
+    constant push and within 1 % (dt 0.5 s over 20 s) for the ramp's position."""
+    horizon = 20.0
+    s = steering_response(MODEL, nav(50_000.0, (0.0, 0.0, 100.0)), True, horizon, drag_scale=0.0)
+    np.testing.assert_allclose(s.response[:, 0], [horizon**2 / 2.0, horizon], rtol=1e-9)
+    np.testing.assert_allclose(s.response[:, 1], [horizon**2 / 6.0, horizon / 2.0], rtol=1e-2)
+
+
+def test_drag_damps_the_steering_response() -> None:
+    """In the air the push's effect on the sideways speed decays: less than the vacuum's T at the ignition."""
+    horizon = 20.0
+    s = steering_response(MODEL, nav(3000.0, (0.0, 0.0, 160.0)), True, horizon)
+    assert 0.3 * horizon < s.response[1, 0] < 0.95 * horizon
+
+
+def test_ignition_is_found_where_the_margin_turns_positive() -> None:
+    """A drag-free fall from rest at 1000 m with the burn due below 500 m: it is found at t = sqrt(2 * 500 / g)
+    and 500 m, to the interpolation of a 0.5 s step (a few tenths of a percent)."""
+    start = nav(1000.0)
+    g = MODEL.gravity_m_s2(750.0)
+    prediction = predict_impact(MODEL, start, True, drag_scale=0.0, ignition_margin=lambda p, v: 500.0 + float(p[2]))
+    assert prediction.ignition is not None
+    assert math.isclose(prediction.ignition.time_to_go_s, math.sqrt(2.0 * 500.0 / g), rel_tol=5e-3)
+    assert math.isclose(-float(prediction.ignition.pos_ned_m[2]), 500.0, abs_tol=2.0)
+    assert math.isclose(prediction.impact.time_to_go_s, math.sqrt(2.0 * 1000.0 / g), rel_tol=5e-3)
+
+
+def test_no_ignition_when_the_margin_never_turns() -> None:
+    prediction = predict_impact(MODEL, nav(1000.0), True, ignition_margin=lambda p, v: -1.0)
+    assert prediction.ignition is None
+
+
+@settings(max_examples=200, deadline=None)
+@given(alt_m=st.floats(0.0, 86_000.0))
+def test_density_table_follows_the_standard_atmosphere(alt_m: float) -> None:
+    """Log-linear between the table's heights: within 1.6 % of the plant's US76 everywhere below 86 km."""
+    assert abs(air_density_kg_m3(alt_m) / us76(alt_m).density_kg_m3 - 1.0) < 0.016
+
+
+@settings(max_examples=100, deadline=None)
+@given(tilt_deg=st.floats(0.0, 30.0), roll_deg=st.floats(-180.0, 180.0), yaw_deg=st.floats(-180.0, 180.0))
+def test_lowest_foot_of_a_tilted_stage(tilt_deg: float, roll_deg: float, yaw_deg: float) -> None:
+    """The base sits x_cm cos(tilt) below the centre of mass; with four legs 90 deg apart the lowest foot hangs
+    r sin(tilt) cos(d) below it, d the tilt's azimuth from the nearest leg (at most 45 deg). The roll about
+    the stage's axis turns the legs against the tilt; the heading does not matter."""
+    tilt = math.radians(tilt_deg)
+    q = quat_from_euler_rad(math.radians(roll_deg), math.pi / 2.0 - tilt, math.radians(yaw_deg))
+    n = nav(100.0, q=q)
+    nearest = math.radians(abs((roll_deg + 45.0) % 90.0 - 45.0))
+    expected = 100.0 - 15.0 * math.cos(tilt) - 9.0 * math.sin(tilt) * math.cos(nearest)
+    assert math.isclose(n.lowest_foot_height_m(9.0), expected, abs_tol=1e-9)
+    assert math.isclose(n.lowest_foot_height_m(0.0), 100.0 - 15.0 * math.cos(tilt), abs_tol=1e-9)
+
+
+def test_measured_drag_scale_converges_and_is_bounded() -> None:
+    """Accelerometers feeling 1.2 times the modelled drag bring the scale to 1.2; 5 times is held at the
+    largest ratio believed (1.5)."""
+    for felt_ratio, expected in ((1.2, 1.2), (5.0, 1.5)):
+        g = Guidance(MODEL, ParamStore())
+        probe = nav(5000.0, (0.0, 0.0, 200.0))
+        drag = g.drag_n(probe, scaled=False) / probe.mass_kg
+        felt = nav(5000.0, (0.0, 0.0, 200.0), specific_force=(0.0, 0.0, -felt_ratio * drag))
+        for _ in range(3000):  # 30 s at 100 Hz, fifteen time constants
+            g.observe_drag(felt, 0.01)
+        assert math.isclose(g.drag_scale, expected, rel_tol=1e-3)
+
+
+def test_terminal_hold_creeps_back_no_faster_than_its_cap() -> None:
+    """A stage 23 m off, at rest: it is sent back at the capped creep, so the sideways speed it is steered to
+    (where the commanded push vanishes) is GDN_TERM_VMAX, not the 1.9 m/s of a plain position gain."""
+    params = ParamStore()
+    g = Guidance(MODEL, params)
+    vmax, kv = params["GDN_TERM_VMAX"], params["GDN_TERM_KV"]
+    off = nav(30.0, pos_ne_m=(0.0, -23.0))
+    lean = g._terminal_hold(off, 9.8)
+    assert math.isclose(float(np.linalg.norm(lean)) * 9.8, kv * vmax, rel_tol=1e-9)
+    assert lean[1] > 0.0  # towards the target (east)
+    moving = nav(30.0, vel=(0.0, vmax, 0.0), pos_ne_m=(0.0, -23.0))
+    np.testing.assert_allclose(g._terminal_hold(moving, 9.8), 0.0, atol=1e-12)
