@@ -18,7 +18,11 @@ EXIT_USAGE = 2
 
 
 def _mission(args: argparse.Namespace) -> Mission:
-    return load_mission(args.mission, tuple(args.set or ()))
+    overrides = tuple(args.set or ())
+    controller = getattr(args, "controller", None)
+    if controller:
+        overrides = (*overrides, f"fsw.controller={controller}")
+    return load_mission(args.mission, overrides)
 
 
 def _add_common(parser: argparse.ArgumentParser) -> None:
@@ -120,6 +124,7 @@ def build_parser() -> argparse.ArgumentParser:
     fsw.add_argument("--plant", type=_address, default=(LOCALHOST, PLANT_PORT), help="plant HOST:PORT")
     fsw.add_argument("--gcs", type=_address, default=(LOCALHOST, GCS_PORT), help="ground station HOST:PORT")
     fsw.add_argument("--out", type=Path, default=Path("runs/fsw"), help="where nav.csv and fsw.json go")
+    fsw.add_argument("--controller", choices=("pid", "mpc"), default=None, help="sets fsw.controller")
     fsw.add_argument("--realtime", action="store_true", help="own fixed-rate loop on the wall clock")
     fsw.add_argument("--speed", type=float, default=1.0, help="real-time speed factor (as the plant's)")
     fsw.set_defaults(handler=_cmd_fsw)

@@ -553,6 +553,7 @@ class Executive:
             },
             "allocator_failures": self.fsw.qp.failures,
             "landing_plan": self._plan_summary(),
+            "attitude_mpc": self._mpc_summary(),
             "peak_rss_mb": peak_rss_mb(),
             "controller_rejected_inputs": self.fsw.attitude.rejected,
             "gcs": {
@@ -570,6 +571,19 @@ class Executive:
             "failures": g.planner.failures,
             "solve_p50_ms": float(np.percentile(times, 50)) if times.size else 0.0,
             "solve_p99_ms": float(np.percentile(times, 99)) if times.size else 0.0,
+        }
+
+    def _mpc_summary(self) -> dict[str, float | int | str]:
+        """Which controller flew, and the MPC's solves, fallbacks and solve times (zeros when PID flew)."""
+        mpc = self.fsw.mpc
+        times = np.asarray(self.fsw.mpc_solve_times_s) * 1e3
+        return {
+            "controller": "mpc" if mpc is not None else "pid",
+            "solves": mpc.solves if mpc is not None else 0,
+            "fallbacks": mpc.fallbacks if mpc is not None else 0,
+            "solve_p50_ms": float(np.percentile(times, 50)) if times.size else 0.0,
+            "solve_p99_ms": float(np.percentile(times, 99)) if times.size else 0.0,
+            "solve_max_ms": float(times.max()) if times.size else 0.0,
         }
 
     def write_outputs(self, out_dir: Path, ended: str) -> None:

@@ -14,6 +14,7 @@ from booster.frames import quat_from_euler_rad, rotation_matrix, thesis_pitch_ra
 from booster.mission import Mission
 from booster.protocol import N_CHANNELS, Channel, FlightMode
 from fsw.allocation import FIN, GAS, GIMBAL, N_U, FlightCondition, PinvAllocator, QpAllocator, effectiveness
+from fsw.attitude_mpc import AttitudeMpc, MpcSettings
 from fsw.control import AttitudeController, AttitudeGains, DisturbanceObserver, attitude_gains
 from fsw.estimator import AltitudeReading, Ekf, GpsReading, ImuReading
 from fsw.guidance import Guidance, GuidanceOutput, NavState, along_track
@@ -34,6 +35,10 @@ from fsw.vehicle_model import VehicleModel, air_density_kg_m3, speed_of_sound_m_
 
 LANDING_RESERVE_KG = 6000.0  # propellant the entry burn must leave for the landing burn
 LANDED_TO_SAFED_S = 2.0
+# The MPC does not fly the cold-gas flip, nor any frame with less authority than MPC_MIN_AUTH: with a few
+# 1e-3 rad/s^2, saturated for many seconds, it overshoots and drifts where the PID's rate shaping does not
+# (the flip in tests; after the entry burn, above 50 km, it lost 4 of 16 f9 flights before this limit).
+PID_ONLY_MODES = frozenset({FlightMode.COAST, FlightMode.FLIP})
 GEOPOTENTIAL_R_M = 6_356_766.0  # US76's radius for the geopotential altitude a barometer reports
 BARO_MAX_ALT_M = 20_000.0  # the ISA inversion a barometer uses is meaningful below this
 
@@ -50,6 +55,7 @@ class CycleOutputs:
     mach: float = 0.0
     alloc_solve_s: float = 0.0
     alloc_ok: bool = True
+    mpc_flying: bool = False  # the MPC's moment went to the allocator this frame (else the PID's)
 
 
 class FlightSoftware:
@@ -59,14 +65,17 @@ class FlightSoftware:
                 f"{mission.name}: the flight software flies the full actuator set; the ideal_wrench model is "
                 "driven by the thesis comparison (issue 5)"
             )
-        if mission.fsw.controller != "pid":
-            raise ValueError(
-                f"{mission.name}: fsw.controller {mission.fsw.controller!r} is not flown yet: the attitude MPC "
-                "(fsw/attitude_mpc.py) is not wired into the flight software (issue 5); use pid"
-            )
         self.mission = mission
         self.params = params
         self.frame_dt_s = 1.0 / mission.fsw.rate_hz
+        if mission.fsw.controller == "mpc":
+            params.set("ATT_CTRL", 1.0)
+        self._mpc_settings_used: MpcSettings | None = None
+        self.mpc: AttitudeMpc | None = None
+        self._mpc_moment = np.zeros(3)
+        self._mpc_due_frame = 0
+        self.mpc_solve_times_s: list[float] = []
+        self._mpc_ok = False
         self.model = VehicleModel(mission)
         self.ekf = Ekf(mission.sensors, self.model, self.frame_dt_s)
         self.sequencer = Sequencer()
@@ -99,11 +108,38 @@ class FlightSoftware:
         self._fins_commanded = False
         self._legs_commanded = False
         self.controls: list[float] = [0.0] * N_CHANNELS
+        self._update_mpc()
 
     def _gains(self) -> AttitudeGains:
         return attitude_gains(self.params)
 
+    def _mpc_settings(self) -> MpcSettings:
+        p = self.params
+        frames = max(1, round(p["MPC_TS_S"] / self.frame_dt_s))
+        horizon = int(p["MPC_N"])
+        return MpcSettings(
+            sample_time_s=frames * self.frame_dt_s,
+            horizon=horizon,
+            control_horizon=min(int(p["MPC_NC"]), horizon),
+            w_att=p["MPC_W_ATT"],
+            w_rate=p["MPC_W_RATE"],
+            w_accel=p["MPC_W_ACC"],
+            w_jerk=p["MPC_W_JERK"],
+            max_iter=int(p["MPC_MAX_ITER"]),
+        )
+
+    def _update_mpc(self) -> None:
+        """Build the MPC when it is chosen or its settings change (a new QP structure); drop it for PID."""
+        if self.params["ATT_CTRL"] < 0.5:
+            self.mpc, self._mpc_settings_used = None, None
+            return
+        settings = self._mpc_settings()
+        if settings != self._mpc_settings_used:
+            self.mpc, self._mpc_settings_used = AttitudeMpc(settings), settings
+            self._mpc_due_frame = self._cycles
+
     def params_changed(self) -> None:
+        self._update_mpc()
         self.attitude.gains = self._gains()
         self.observer.tau_s = self.params["ATT_DOB_TAU_S"]
         self.qp.w_effort = self.params["ALLOC_W_EFFORT"]
@@ -329,6 +365,7 @@ class FlightSoftware:
         inertia = self.model.inertia_kg_m2(nav.mass_kg)
         reach = np.sum(np.abs(eff.B), axis=1)
         authority = (float(reach[0]) / inertia[0], float(reach[1]) / inertia[1], float(reach[2]) / inertia[2])
+        # The PID runs every frame even when the MPC flies: it is the fallback.
         att = self.attitude.update(nav.q_wxyz, nav.omega_b_rad_s, out.x_des_ned, inertia, authority, self.frame_dt_s)
         if att.valid:
             self.out.pointing_error_rad = att.pointing_error_rad
@@ -336,11 +373,30 @@ class FlightSoftware:
         # it, cancelled; the FSW cannot model the air it does not measure.
         disturbance = self.observer.update(nav.omega_b_rad_s, inertia, self.frame_dt_s)
         wanted = np.array(att.moment_b_n_m) - disturbance
+        self.out.mpc_flying = False
+        mpc_usable = (
+            self.mpc is not None
+            and self.sequencer.mode not in PID_ONLY_MODES
+            and min(authority[1], authority[2]) >= self.params["MPC_MIN_AUTH"]
+        )
+        if self.mpc is not None and not mpc_usable and self._mpc_ok:
+            self.mpc.reset()  # its warm start and last moment are stale when it resumes
+            self._mpc_ok = False
+            self._mpc_due_frame = self._cycles
+        if mpc_usable:
+            mpc_moment = self._mpc_step(nav, out, inertia, reach, np.abs(eff.B) @ eff.rate_per_s, disturbance)
+            if mpc_moment is not None:
+                wanted = mpc_moment  # the MPC's plan already counts the disturbance in its dynamics
+                self.out.mpc_flying = True
+                # The PID's integral would wind up on errors it does not fly; it takes over from zero.
+                self.attitude.reset()
         allocator = self.pinv if self.params["ALLOC_PINV"] >= 0.5 else self.qp
         result = allocator.allocate(wanted, eff, self.u, self.frame_dt_s)
         self.observer.applied(result.achieved_n_m)
+        if self.mpc is not None:
+            self.mpc.applied(tuple(float(m) for m in result.achieved_n_m))
         self.u = result.u
-        self.out.moment_cmd_n_m = att.moment_b_n_m
+        self.out.moment_cmd_n_m = (float(wanted[0]), float(wanted[1]), float(wanted[2]))
         self.out.unallocated_n_m = (
             float(result.unallocated_n_m[0]),
             float(result.unallocated_n_m[1]),
@@ -348,6 +404,42 @@ class FlightSoftware:
         )
         self.out.alloc_solve_s = result.solve_time_s
         self.out.alloc_ok = result.ok
+
+    def _mpc_step(
+        self,
+        nav: NavState,
+        out: GuidanceOutput,
+        inertia: tuple[float, float, float],
+        reach: np.ndarray,
+        reach_rate: np.ndarray,
+        disturbance: np.ndarray,
+    ) -> np.ndarray | None:
+        """The MPC's moment, re-solved every MPC_TS_S and held between (its QP assumes one call per sample);
+        None when it falls back (solver failure, bad input), so the PID flies that sample, flagged. Its
+        limits are the allocator's: the summed reach of every actuator and how fast that reach can swing
+        (the actuators' rate limits; without them it asked the fins for bang-bang they cannot follow)."""
+        mpc = self.mpc
+        assert mpc is not None
+        if self._cycles >= self._mpc_due_frame:
+            # The sum of every actuator's best case overstates what the allocator delivers at once (the pods
+            # share one thrust, the fins' slope is a model): the MPC plans on a share of it, as the PID does.
+            share = self.params["MPC_AUTH_SHARE"]
+            frames = max(1, round(mpc.settings.sample_time_s / self.frame_dt_s))
+            self._mpc_due_frame = self._cycles + frames
+            result = mpc.update(
+                nav.q_wxyz,
+                (float(nav.omega_b_rad_s[0]), float(nav.omega_b_rad_s[1]), float(nav.omega_b_rad_s[2])),
+                out.x_des_ned,
+                inertia,
+                (float(reach[0]) * share, float(reach[1]) * share, float(reach[2]) * share),
+                (float(reach_rate[0]), float(reach_rate[1]), float(reach_rate[2])),
+                (float(disturbance[0]), float(disturbance[1]), float(disturbance[2])),
+            )
+            self.mpc_solve_times_s.append(result.solve_time_s)
+            self._mpc_ok = result.valid and not result.fallback
+            if self._mpc_ok:
+                self._mpc_moment = np.array(result.moment_b_n_m)
+        return self._mpc_moment.copy() if self._mpc_ok else None
 
     def task_command(self) -> None:
         out = self.out.guidance

@@ -91,6 +91,18 @@ _DEFS: Final = (
     # The authority estimate sums each actuator's best case; cold-gas pods share one thrust between two axes.
     ParamDef("ATT_STOP_MARGIN", 0.35, 0.05, 1.0, "", "share of the authority the rate shaping counts on to stop"),
     ParamDef("ATT_DOB_TAU_S", 0.3, 0.02, 5.0, "s", "disturbance observer: filter time constant"),
+    # --- attitude control (MPC, fsw/attitude_mpc.py) -----------------------------------------------------
+    ParamDef("ATT_CTRL", 0.0, 0.0, 1.0, "", "attitude controller: 0 PID, 1 MPC (fsw.controller sets it at start)"),
+    ParamDef("MPC_TS_S", 0.02, 0.01, 0.2, "s", "MPC sample time (a whole number of FSW frames)"),
+    ParamDef("MPC_N", 20.0, 2.0, 60.0, "", "MPC prediction horizon, steps"),
+    ParamDef("MPC_NC", 4.0, 1.0, 20.0, "", "MPC control horizon, free inputs (at most MPC_N)"),
+    ParamDef("MPC_W_ATT", 100.0, 0.0, 1.0e6, "1/rad2", "MPC weight on the pointing error"),
+    ParamDef("MPC_W_RATE", 5.0, 0.0, 1.0e6, "s2/rad2", "MPC weight on the rate error"),
+    ParamDef("MPC_W_ACC", 1.0, 1.0e-6, 1.0e6, "s4/rad2", "MPC weight on the angular acceleration asked"),
+    ParamDef("MPC_W_JERK", 1.0e-3, 0.0, 1.0e6, "s6/rad2", "MPC weight on its change"),
+    ParamDef("MPC_MIN_AUTH", 0.05, 0.0, 10.0, "rad/s2", "below this pitch or yaw authority the PID flies, not the MPC"),
+    ParamDef("MPC_AUTH_SHARE", 1.0, 0.05, 1.0, "", "share of the summed actuator authority the MPC plans on"),
+    ParamDef("MPC_MAX_ITER", 200.0, 10.0, 10_000.0, "", "MPC OSQP iteration bound (beyond it: PID, flagged)"),
     # --- allocation --------------------------------------------------------------------------------------
     ParamDef("ALLOC_PINV", 0.0, 0.0, 1.0, "", "1: pseudo-inverse baseline instead of the QP"),
     ParamDef("ALLOC_W_RATE", 1e-3, 0.0, 10.0, "", "QP weight on the change from the last command"),

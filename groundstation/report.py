@@ -145,8 +145,13 @@ def loop_section(fsw: Mapping[str, Any] | None) -> dict[str, Any]:
 
 def solver_section(fsw: Mapping[str, Any] | None) -> dict[str, Any]:
     loop = (fsw or {}).get("loop") or {}
-    # The MPC is not flown yet (the FSW reports no MPC timing): null, never a made-up zero.
-    return {name: loop.get(name) for name in SOLVER_FIELDS}
+    section = {name: loop.get(name) for name in SOLVER_FIELDS}
+    # The MPC's figures when it flew; null under PID, never a made-up zero.
+    mpc = (fsw or {}).get("attitude_mpc") or {}
+    if mpc.get("controller") == "mpc" and mpc.get("solves"):
+        section["mpc_solve_p50_ms"] = mpc.get("solve_p50_ms")
+        section["mpc_solve_p99_ms"] = mpc.get("solve_p99_ms")
+    return section
 
 
 def link_section(inputs: RunInputs) -> dict[str, Any]:

@@ -297,13 +297,20 @@ def test_a_mission_the_flight_software_refuses_at_start_up_exits_2(tmp_path: Pat
         assert (out / name).exists(), name
 
 
-def test_a_controller_the_flight_software_does_not_fly_yet_exits_2(tmp_path: Path) -> None:
-    # The MPC is not wired in yet (issue 5): refused by name, never flown silently as PID.
+def test_controller_mpc_flies_the_attitude_mpc(tmp_path: Path) -> None:
+    """`--controller mpc` switches the stack: the FSW reports the MPC flew (solves every 20 ms after the
+    flip, fallbacks rare), the report carries its solve times, and the stage comes down under control."""
     out = tmp_path / "run"
-    result = fly(out, str(TERMINAL), "--controller", "mpc", "--wait", "60", "--no-rerun")
-    assert result.returncode == 2, result.stderr
+    result = fly(out, str(TERMINAL), "--controller", "mpc", "--seed", "1", "--wait", "60", "--no-rerun")
     report = report_of(out)
-    assert report["outcome"] == "error" and "fsw.controller 'mpc'" in report["outcome_reason"]
+    assert result.returncode == (0 if report["outcome"] == "landed" else 1), result.stderr
+    assert report["controller"] == "mpc"
+    mpc = json.loads((out / "fsw.json").read_text())["attitude_mpc"]
+    assert mpc["controller"] == "mpc"
+    assert mpc["solves"] > 1000  # about 35 s of descent at 50 Hz
+    assert mpc["fallbacks"] <= 0.01 * mpc["solves"]
+    assert report["solver"]["mpc_solve_p99_ms"] == mpc["solve_p99_ms"] > 0.0
+    assert report["touchdown"]["vertical_speed_m_s"] < 3.0
 
 
 def test_no_vehicle_is_a_clear_error_with_a_complete_run_directory(tmp_path: Path) -> None:
