@@ -2,8 +2,9 @@
 
 - Flip and coast: the stage axis retrograde (engines leading), by cold gas above the atmosphere.
 - Entry burn: retrograde thrust on the entry engines until the drag-aware impact prediction reaches the target.
-- Aero descent: engines-first, with an angle of attack that moves the predicted impact point onto the target.
-  The normal force opposes the body's crossflow, so tilting the nose towards -e pushes the stage towards e.
+- Aero descent: engines-first, with an angle of attack that brings the predicted state at the landing burn's
+  ignition over the target with no sideways speed (a predictor-corrector on three drag-aware coasts). The
+  normal force opposes the body's crossflow, so tilting the nose towards -e pushes the stage towards e.
 - Landing burn: ignition when the stopping distance at the reference deceleration (with margin and the
   ignition delay) reaches the height of the feet; then a speed-against-height profile v(h)^2 = v_td^2 + 2 a h
   that a stage which cannot hover can follow (its deceleration stays between the throttle floor and full
@@ -232,8 +233,6 @@ class Guidance:
         self.params = params
         self.target_ned_m = np.zeros(3)
         self.impact_ned_m: np.ndarray | None = None  # last prediction (updated at the predictor's rate)
-        self.time_to_go_s = math.inf
-        self.impact_vel_ned_m_s = np.zeros(3)
         self._last_axis: np.ndarray | None = None
         self._burn_tilt = np.zeros(2)
         self._burn_sign = 0.0
@@ -270,8 +269,7 @@ class Guidance:
 
         prediction = predict_impact(self.model, nav, fins_out, drag_scale=self.drag_scale, ignition_margin=margin)
         impact = prediction.impact
-        self.impact_ned_m, self.time_to_go_s = impact.pos_ned_m, impact.time_to_go_s
-        self.impact_vel_ned_m_s = impact.vel_ned_m_s
+        self.impact_ned_m = impact.pos_ned_m
         self.ignition = prediction.ignition
         self._predicted_at_s = nav.t_s
         aim = prediction.ignition if prediction.ignition is not None else impact
@@ -307,13 +305,12 @@ class Guidance:
 
     def aero_descent(self, nav: NavState, dt_s: float) -> GuidanceOutput:
         """Steer the state at the landing burn's ignition onto the target with no sideways speed: the burn
-        then starts over the deck, and its plan has only the residuals to fly. The zero-effort-miss and
-        zero-effort-velocity law a = 6 ZEM / t^2 - 2 ZEV / t (times GDN_AERO_K) over the time to go to the
-        ignition, from the drag-aware prediction (the coasting impact stands in while no ignition is predicted). It
-        is compared with the acceleration the accelerometers feel, and the nose's tilt from retrograde is
-        integrated on the difference: the loop finds the angle of attack the air really needs, wind included,
-        without a model of either. Tilting the nose towards -e pushes the stage towards e (the normal force
-        opposes the crossflow)."""
+        then starts over the deck, and its plan has only the residuals to fly. The pushes come from the
+        steering coasts (`steering_response`, at the predictor's rate; the coasting impact is the aim while no
+        ignition is predicted), times GDN_AERO_K. The push wanted is compared with the one the accelerometers
+        feel across the flow, and the nose's tilt from retrograde is integrated on the difference: the loop
+        finds the angle of attack the air really needs, wind included, without a model of either. Tilting the
+        nose towards -e pushes the stage towards e (the normal force opposes the crossflow)."""
         p = self.params
         self.observe_drag(nav, dt_s)
         axis = retrograde(nav)
