@@ -396,7 +396,9 @@ class FlightSoftware:
         if self.mpc is not None:
             self.mpc.applied(tuple(float(m) for m in result.achieved_n_m))
         self.u = result.u
-        self.out.moment_cmd_n_m = (float(wanted[0]), float(wanted[1]), float(wanted[2]))
+        # The controller's own moment, as before the MPC: the PID's before the disturbance is cancelled.
+        flown = wanted if self.out.mpc_flying else np.array(att.moment_b_n_m)
+        self.out.moment_cmd_n_m = (float(flown[0]), float(flown[1]), float(flown[2]))
         self.out.unallocated_n_m = (
             float(result.unallocated_n_m[0]),
             float(result.unallocated_n_m[1]),
@@ -421,8 +423,8 @@ class FlightSoftware:
         mpc = self.mpc
         assert mpc is not None
         if self._cycles >= self._mpc_due_frame:
-            # The sum of every actuator's best case overstates what the allocator delivers at once (the pods
-            # share one thrust, the fins' slope is a model): the MPC plans on a share of it, as the PID does.
+            # MPC_AUTH_SHARE can plan on less than the summed best cases; the default is all of it: 0.35 (the
+            # PID's stop margin) saturated it in the landing burn, and the rate limit below was what mattered.
             share = self.params["MPC_AUTH_SHARE"]
             frames = max(1, round(mpc.settings.sample_time_s / self.frame_dt_s))
             self._mpc_due_frame = self._cycles + frames
