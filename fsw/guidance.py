@@ -24,6 +24,7 @@ from booster.frames import Vec3, rotation_matrix
 from fsw.landing_planner import DescentReference, LateralPlan, LateralPlanner, PlannerWeights
 from fsw.params import ParamStore
 from fsw.vehicle_model import LEG_AZIMUTHS_RAD, VehicleModel, air_density_kg_m3
+from fsw.wind_estimate import WindEstimator, crossflow_gain_per_s, crossflow_wind
 
 LIFT_JOIN_DEG = 15.0  # the vehicle's lift ramp below eq. 20's range (the plant reads the file the same way)
 LANDING_THRUST_MARGIN = 0.8  # of one engine's full-thrust deceleration, kept for the feedback
@@ -34,6 +35,8 @@ PLAN_MIN_TIME_TO_GO_S = 1.0  # below this the plan is not re-solved (its steps w
 DRAG_SCALE_MIN_M_S2 = 0.5  # drag below this is not measured (accelerometer bias and noise would dominate)
 DRAG_SCALE_LIMITS = (0.7, 1.5)  # the measured drag against the model's, as far as it is believed
 DRAG_SCALE_TAU_S = 2.0  # low-pass of the measured drag ratio
+TERMINAL_POINTS = 17  # heights at which the terminal hold integrates its time and reach to touchdown
+TERMINAL_MIN_S = 2.0  # the terminal hold spreads its speed change over no less than this
 STEER_PROBE_M_S2 = 1.0  # sideways push of the steering's sensitivity coasts (the response is near linear)
 
 
@@ -256,6 +259,7 @@ class Guidance:
         self.plan_solve_times_s: list[float] = []
         self._lateral_disturbance = np.zeros(2)
         self._lean_accel = np.zeros(2)  # the horizontal thrust specific force commanded last
+        self.wind = WindEstimator(params["GDN_WIND_TAU"])
 
     def update_impact(self, nav: NavState, fins_out: bool) -> np.ndarray:
         mass, x_cm = nav.mass_kg, nav.x_cm_m
@@ -276,6 +280,18 @@ class Guidance:
         horizon = max(aim.time_to_go_s, self.params["GDN_AERO_TGO_MIN"])
         self.steering = steering_response(self.model, nav, fins_out, horizon, self.drag_scale)
         return self.impact_ned_m
+
+    def observe_wind(self, nav: NavState, dt_s: float, thrust_accel_ned_m_s2: np.ndarray | None = None) -> None:
+        """One crossflow sample of the wind (fsw/wind_estimate.py), the thrust's specific force taken out."""
+        thrust = np.zeros(3) if thrust_accel_ned_m_s2 is None else thrust_accel_ned_m_s2
+        gain = crossflow_gain_per_s(
+            air_density_kg_m3(nav.alt_m), nav.speed_m_s, self._normal_area_per_rad_m2, nav.mass_kg
+        )
+        axis = np.array(rotation_matrix(nav.q_wxyz))[:, 0]
+        sample = crossflow_wind(
+            nav.specific_force_ned_m_s2 - thrust, nav.vel_ned_m_s, axis, gain, float(np.linalg.norm(thrust))
+        )
+        self.wind.update(sample, dt_s)
 
     def impact_error_m(self) -> np.ndarray:
         """Target minus predicted impact, horizontal (zero before any prediction)."""
@@ -313,6 +329,7 @@ class Guidance:
         nose towards -e pushes the stage towards e (the normal force opposes the crossflow)."""
         p = self.params
         self.observe_drag(nav, dt_s)
+        self.observe_wind(nav, dt_s)
         axis = retrograde(nav)
         steering = self.steering
         if steering is not None:
@@ -371,6 +388,7 @@ class Guidance:
             self.plan = None
         else:
             self.planner.weights = self._planner_weights()
+        self.wind.tau_s = self.params["GDN_WIND_TAU"]
 
     def final_deceleration_m_s2(self, mass_kg: float) -> float:
         """The gentle last part of the profile: never below what the throttle floor gives (with margin), or
@@ -443,12 +461,13 @@ class Guidance:
         the planned thrust: the thrust acting, less the body's lift across the flow the lean causes, and the
         crossflow's damping force per m/s of horizontal speed. The grid fins' lift is left out: they sit 26 m
         from the centre of mass, so the attitude loop trims them to the moment it needs, and the force that
-        comes with it is small (measured in the plant: under a tenth of the body's at 15 deg of lean)."""
-        rho = air_density_kg_m3(alt_m)
-        area = self._lift_area_per_rad_m2
-        lift = 0.5 * rho * speed_m_s * speed_m_s * area
+        comes with it is small (measured in the plant: under a tenth of the body's at 15 deg of lean). A lean
+        in a vertical flow is pushed by the lift alone (the drag is along the flow); a flow tilted across the
+        upright body pushes by the lift and the drag's share across it: the damping has the normal area."""
+        qbar = 0.5 * air_density_kg_m3(alt_m) * speed_m_s * speed_m_s
+        lift = qbar * self._lift_area_per_rad_m2
         c = (thrust_n - lift) / planned_thrust_n if planned_thrust_n > 0.0 else 0.0
-        return c, lift / max(speed_m_s, 1.0)
+        return c, qbar * self._normal_area_per_rad_m2 / max(speed_m_s, 1.0)
 
     def descent_reference(self, nav: NavState, unlit_s: float = 0.0) -> tuple[DescentReference, float]:
         """The vertical plan from here down to the low gate along the speed profile, sampled at the planner's
@@ -511,7 +530,7 @@ class Guidance:
             nav.vel_ned_m_s[:2],
             lean_now,
             self._lean_accel,
-            self._lateral_disturbance,
+            self._planned_disturbance(nav, ref),
             ref,
         )
         self.plan_solves += 1
@@ -519,6 +538,17 @@ class Guidance:
             self.plan_solve_times_s.append(plan.solve_time_s)
             self.plan = plan
         return plan
+
+    def _damping_per_s(self, nav: NavState) -> float:
+        """The crossflow's damping of horizontal speed per unit mass, here and now."""
+        _, damping = self._lean_effectiveness(nav.alt_m, nav.speed_m_s, 0.0, 0.0)
+        return damping / nav.mass_kg
+
+    def _planned_disturbance(self, nav: NavState, ref: DescentReference) -> np.ndarray:
+        """The push the plan expects at each step: the wind's share follows the crossflow's damping down the
+        profile (it fades as the burn slows), the rest of what the accelerometers miss is held."""
+        wind = self.wind.wind_ne_m_s
+        return self._lateral_disturbance + np.outer(ref.damping_per_s - self._damping_per_s(nav), wind)
 
     def _observe_lateral_disturbance(
         self, nav: NavState, thrust_now_n: float, thrust_dir_ned: np.ndarray, dt_s: float
@@ -529,11 +559,13 @@ class Guidance:
         attitude loop's doing, not a disturbance. Not observed in the aero descent: there the grid fins steer
         with forces of their own, and seeding the burn with that estimate threw one stage 24 m off."""
         if thrust_now_n <= 0.0:
+            # Until the engine has lit, what the air does is the wind's push on a stage at rest in the air.
+            self._lateral_disturbance = self._damping_per_s(nav) * self.wind.wind_ne_m_s
             return
         x_axis = np.array(rotation_matrix(nav.q_wxyz))[:, 0]
         thrust_accel = thrust_now_n / nav.mass_kg * thrust_dir_ned[:2]
         _, damping = self._lean_effectiveness(nav.alt_m, nav.speed_m_s, thrust_now_n, thrust_now_n)
-        lift_per_rad = damping * max(nav.speed_m_s, 1.0)
+        lift_per_rad = 0.5 * air_density_kg_m3(nav.alt_m) * nav.speed_m_s**2 * self._lift_area_per_rad_m2
         modelled = thrust_accel - (lift_per_rad * x_axis[:2] + damping * nav.vel_ned_m_s[:2]) / nav.mass_kg
         felt = nav.specific_force_ned_m_s2[:2]
         blend = min(1.0, dt_s / self.params["GDN_DIST_TAU"])
@@ -561,9 +593,10 @@ class Guidance:
         vertical = max(g + a_up - self.drag_n(nav) / nav.mass_kg, 0.2 * g)
         if thrust_dir_ned is not None:
             self._observe_lateral_disturbance(nav, thrust_now_n, thrust_dir_ned, dt_s)
+            self.observe_wind(nav, dt_s, thrust_now_n / nav.mass_kg * thrust_dir_ned)
         tilt_max = math.tan(self.tilt_limit_rad(h))
         if h <= p["GDN_GATE_H_M"]:
-            lean = self._terminal_hold(nav, vertical)
+            lean = self._terminal_hold(nav, vertical, h)
         elif self.plan is not None and self.plan.ok:
             lean = self.plan.accel_at(nav.t_s) / vertical
         else:
@@ -578,20 +611,36 @@ class Guidance:
         thrust = nav.mass_kg * vertical / max(-float(axis[2]), 0.5)
         return GuidanceOutput(_vec3(axis), thrust, 1, True, legs, True)
 
-    def _terminal_hold(self, nav: NavState, vertical: float) -> np.ndarray:
+    def _terminal_hold(self, nav: NavState, vertical: float, height_m: float) -> np.ndarray:
         """Below the low gate: the plan has put the stage over the target, slow and upright; what is left is
-        to stay there, gently (the stage turns slowly), by damping the sideways speed towards a creep back to
-        the target (the disturbance the accelerometers saw is leant against). The creep is capped at
-        GDN_TERM_VMAX: a plain position gain on a stage 23 m off had it cross the deck at 1.9 m/s, and the
-        touchdown allows 1."""
+        to arrive there with no sideways speed. The lean must give, by touchdown, the speed change from now to
+        a creep back to the target (capped at GDN_TERM_VMAX: a plain position gain on a stage 23 m off had it
+        cross the deck at 1.9 m/s, and the touchdown allows 1), and cancel the push the accelerometers feel
+        for the time left. It is spread over that time in proportion to the lean the tilt limit allows, which
+        shrinks towards the deck: in a crosswind stronger than the last degrees of lean can hold, the stage
+        leans into it early, while it may, and drifts back to rest at touchdown instead of away."""
         p = self.params
         offset = nav.pos_ned_m[:2] - self.target_ned_m[:2]
-        creep = -p["GDN_TERM_KP"] / max(p["GDN_TERM_KV"], 1e-6) * offset
+        creep = -p["GDN_TERM_CREEP"] * offset
         size = float(np.linalg.norm(creep))
         if size > p["GDN_TERM_VMAX"]:
             creep *= p["GDN_TERM_VMAX"] / size
-        wanted = -p["GDN_TERM_KV"] * (nav.vel_ned_m_s[:2] - creep) - self._lateral_disturbance
-        return wanted / vertical
+        time_to_go_s, reach_m_s = self._terminal_reach(max(height_m, 0.0), nav.mass_kg, vertical)
+        needed = creep - nav.vel_ned_m_s[:2] - self._lateral_disturbance * time_to_go_s
+        reach_now = math.tan(self.tilt_limit_rad(height_m)) * vertical
+        return reach_now * needed / reach_m_s / vertical
+
+    def _terminal_reach(self, height_m: float, mass_kg: float, vertical: float) -> tuple[float, float]:
+        """Time to touchdown along the speed profile, and the speed change the tilt limit allows over it
+        (its integral; a floor of TERMINAL_MIN_S of the present reach, so the law stays finite at the deck)."""
+        margin = self.params["GDN_DECK_MARGIN"]
+        heights = np.linspace(height_m, 0.0, TERMINAL_POINTS)
+        speeds = np.array([self.speed_profile_m_s(float(h) + margin, mass_kg) for h in heights])
+        reach = np.array([math.tan(self.tilt_limit_rad(float(h))) * vertical for h in heights])
+        dt = -np.diff(heights) * 2.0 / (speeds[1:] + speeds[:-1])
+        time_to_go = max(float(dt.sum()), TERMINAL_MIN_S)
+        total = max(float((0.5 * (reach[1:] + reach[:-1]) * dt).sum()), float(reach[0]) * TERMINAL_MIN_S)
+        return time_to_go, total
 
     def _lateral_feedback(self, nav: NavState, h: float, vertical: float, tilt_max: float, dt_s: float) -> np.ndarray:
         """Without a plan: position and velocity feedback, turned into a lean through the net lateral force per

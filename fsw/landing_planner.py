@@ -283,9 +283,10 @@ class LateralPlanner:
         high = np.empty(self._n_rows)
         low[:N_STATE] = high[:N_STATE] = x0
         r = self._row_dyn
+        per_step = np.broadcast_to(disturbance_m_s2, (n, 2))
         for k in range(n):
             gain = self._disturbance_gain[k]
-            e = np.array([gain[0], gain[0], gain[1], gain[1], gain[2], gain[2]]) * np.tile(disturbance_m_s2, 3)
+            e = np.array([gain[0], gain[0], gain[1], gain[1], gain[2], gain[2]]) * np.tile(per_step[k], 3)
             low[r : r + N_STATE] = high[r : r + N_STATE] = -e
             r += N_STATE
         r = self._row_lean
@@ -320,7 +321,8 @@ class LateralPlanner:
         disturbance_m_s2: np.ndarray,
         ref: DescentReference,
     ) -> LateralPlan:
-        """From the state relative to the target, the lean the stage has and the one commanded last."""
+        """From the state relative to the target, the lean the stage has and the one commanded last. The push
+        the model misses is one pair for the whole horizon, or one per step (N x 2)."""
         n = self.steps
         x0 = np.array([*pos_rel_m[:2], *vel_m_s[:2], *lean_m_s2[:2]], dtype=float)
         inputs = (x0, a_prev_m_s2, disturbance_m_s2, ref.lean_effectiveness, ref.lean_max_m_s2, ref.height_m)

@@ -110,14 +110,31 @@ def test_measured_drag_scale_converges_and_is_bounded() -> None:
 
 
 def test_terminal_hold_creeps_back_no_faster_than_its_cap() -> None:
-    """A stage 23 m off, at rest: it is sent back at the capped creep, so the sideways speed it is steered to
-    (where the commanded push vanishes) is GDN_TERM_VMAX, not the 1.9 m/s of a plain position gain."""
+    """A stage 23 m off, at rest, in still air: it is sent back at the capped creep, so the sideways speed it is
+    steered to (where the commanded push vanishes) is GDN_TERM_VMAX, not the 1.9 m/s of a plain position gain."""
     params = ParamStore()
     g = Guidance(MODEL, params)
-    vmax, kv = params["GDN_TERM_VMAX"], params["GDN_TERM_KV"]
+    vmax = params["GDN_TERM_VMAX"]
     off = nav(30.0, pos_ne_m=(0.0, -23.0))
-    lean = g._terminal_hold(off, 9.8)
-    assert math.isclose(float(np.linalg.norm(lean)) * 9.8, kv * vmax, rel_tol=1e-9)
-    assert lean[1] > 0.0  # towards the target (east)
+    lean = g._terminal_hold(off, 9.8, 15.0)
+    assert lean[1] > 0.0 and abs(lean[0]) < 1e-12  # towards the target (east)
     moving = nav(30.0, vel=(0.0, vmax, 0.0), pos_ne_m=(0.0, -23.0))
-    np.testing.assert_allclose(g._terminal_hold(moving, 9.8), 0.0, atol=1e-12)
+    np.testing.assert_allclose(g._terminal_hold(moving, 9.8, 15.0), 0.0, atol=1e-12)
+
+
+def test_terminal_hold_leans_into_a_crosswind_early_while_it_may() -> None:
+    """A push east stronger than the lean the deck allows: the hold leans west beyond the push while the
+    tilt limit is wide, banking the speed it will lose near the deck (landing_burn clips it to the limit)."""
+    params = ParamStore()
+    g = Guidance(MODEL, params)
+    vertical = 12.0
+    deck_reach = math.tan(g.tilt_limit_rad(0.0)) * vertical
+    g._lateral_disturbance = np.array([0.0, 1.2 * deck_reach])
+    over = nav(55.0)
+    height = 40.0
+    lean = g._terminal_hold(over, vertical, height) * vertical
+    reach = math.tan(g.tilt_limit_rad(height)) * vertical
+    assert lean[1] < -1.2 * deck_reach  # more than the push: upwind speed banked
+    # The speed change asked over the time left is what the push takes away and no more.
+    time_to_go, total = g._terminal_reach(height, over.mass_kg, vertical)
+    assert math.isclose(-lean[1], reach * 1.2 * deck_reach * time_to_go / total, rel_tol=1e-9)

@@ -181,3 +181,16 @@ def test_non_finite_input_gives_no_plan_and_holds_the_lean(bad: float) -> None:
 def test_too_few_steps_is_refused() -> None:
     with pytest.raises(ValueError, match="at least 2 steps"):
         LateralPlanner(1, WEIGHTS)
+
+
+def test_a_push_per_step_equal_to_a_constant_gives_the_same_plan() -> None:
+    ref = reference(10.0, c=0.8, damping=0.2)
+    x0 = (np.array([-20.0, 5.0]), np.array([2.0, -1.0]), np.zeros(2), np.zeros(2))
+    push = np.array([0.3, -0.4])
+    constant = LateralPlanner(STEPS, WEIGHTS).solve(0.0, *x0, push, ref)
+    per_step = LateralPlanner(STEPS, WEIGHTS).solve(0.0, *x0, np.tile(push, (STEPS, 1)), ref)
+    np.testing.assert_allclose(per_step.accel_m_s2, constant.accel_m_s2, atol=1e-12)
+    # A push that fades over the horizon is a different problem: the plan leans less against it late.
+    fading = np.outer(np.linspace(1.0, 0.0, STEPS), push)
+    faded = LateralPlanner(STEPS, WEIGHTS).solve(0.0, *x0, fading, ref)
+    assert float(np.abs(faded.accel_m_s2[-5:] - constant.accel_m_s2[-5:]).max()) > 0.05
