@@ -33,6 +33,7 @@ from fsw.flight_software import FlightSoftware
 from fsw.ground_link import CommandResult, GroundLink, Telemetry
 from fsw.hil_io import HilDecoder, SensorFrame, TruthSample, actuator_message
 from fsw.params import ParamStore
+from fsw.thesis_pitch import build_flight_software
 
 log = logging.getLogger("booster.fsw")
 SPIN_S = 0.0015  # the end of each real-time period is waited for by spinning, not sleeping
@@ -605,7 +606,7 @@ def serve(
 
     logging.basicConfig(level=logging.INFO, format="%(asctime)s fsw %(levelname)s %(message)s", stream=sys.stderr)
     params = ParamStore(mission.fsw.parameters)
-    fsw = FlightSoftware(mission, params)
+    fsw = build_flight_software(mission, params)
     plant = MavEndpoint(UdpTransport(p.LOCALHOST, 0, remote=plant_address), p.SYSID_VEHICLE, p.COMPID_AUTOPILOT)
     ground = MavEndpoint(UdpTransport(p.LOCALHOST, 0, remote=gcs_address), p.SYSID_VEHICLE, p.COMPID_AUTOPILOT)
     executive = Executive(fsw, plant, ground, realtime=realtime, speed=speed)

@@ -59,11 +59,13 @@ class CycleOutputs:
 
 
 class FlightSoftware:
+    ACTUATORS = "full"  # the actuator model this class flies (fsw.thesis_pitch: ideal_wrench)
+
     def __init__(self, mission: Mission, params: ParamStore) -> None:
-        if mission.vehicle.actuators != "full":
+        if mission.vehicle.actuators != self.ACTUATORS:
             raise ValueError(
-                f"{mission.name}: the flight software flies the full actuator set; the ideal_wrench model is "
-                "driven by the thesis comparison (issue 5)"
+                f"{mission.name}: {type(self).__name__} flies the {self.ACTUATORS} actuator model, not "
+                f"{mission.vehicle.actuators} (fsw.thesis_pitch.build_flight_software picks the right one)"
             )
         self.mission = mission
         self.params = params

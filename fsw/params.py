@@ -107,6 +107,25 @@ _DEFS: Final = (
     ParamDef("ALLOC_PINV", 0.0, 0.0, 1.0, "", "1: pseudo-inverse baseline instead of the QP"),
     ParamDef("ALLOC_W_RATE", 1e-3, 0.0, 10.0, "", "QP weight on the change from the last command"),
     ParamDef("ALLOC_W_EFFORT", 1e-4, 0.0, 10.0, "", "QP weight on actuator effort"),
+    # --- thesis section 6 set-up (ideal_wrench missions, fsw/thesis_pitch.py) ---------------------------
+    # The profile's ramp rates are our reading: the thesis's figure 31 did not survive the text extraction.
+    ParamDef("TP_RATE_UP", 1.0, 0.05, 20.0, "deg/s", "pitch profile: ramp rate from theta0 up to TP_PEAK_DEG"),
+    ParamDef("TP_PEAK_DEG", 178.0, 90.0, 179.9, "deg", "pitch profile: the hold just under 180 deg"),
+    ParamDef("TP_HOLD_S", 5.0, 0.0, 120.0, "s", "pitch profile: time held at TP_PEAK_DEG"),
+    ParamDef("TP_RATE_DOWN", 1.0, 0.05, 20.0, "deg/s", "pitch profile: ramp rate down to TP_FINAL_DEG"),
+    ParamDef("TP_FINAL_DEG", 90.0, 45.0, 135.0, "deg", "pitch profile: held to touchdown (90: vertical)"),
+    # Defaults are our gains; fsw/thesis_pitch.py SETTINGS holds the thesis's (eq. 43).
+    ParamDef("TP_KP", 2.8e8, 0.0, 1.0e10, "N m/rad", "pitch PID: proportional gain, moment per rad"),
+    ParamDef("TP_KI", 2.1e8, 0.0, 1.0e10, "N m/rad/s", "pitch PID: integral gain"),
+    ParamDef("TP_KD", 1.9e8, 0.0, 1.0e10, "N m s/rad", "pitch PID: derivative gain"),
+    ParamDef("TP_DOB", 1.0, 0.0, 1.0, "", "1: cancel the disturbance observer's moment (PID) or model it (MPC)"),
+    ParamDef("TP_PREVIEW", 1.0, 0.0, 1.0, "", "1: the MPC sees the profile's setpoints over its horizon"),
+    ParamDef("TP_MPC_TERM", 1.0, 0.0, 1.0, "", "1: MPC terminal cost (LQR); 0: stage cost only, as Matlab's"),
+    ParamDef("TP_ACC_H", 10.0, 0.5, 50.0, "m/s2", "velocity profile: horizontal braking towards the target"),
+    ParamDef("TP_ACC_V", 2.0, 0.5, 20.0, "m/s2", "velocity profile: vertical braking to the deck"),
+    ParamDef("TP_ACC_MAX", 30.0, 1.0, 80.0, "m/s2", "largest acceleration the velocity loop commands, per axis"),
+    ParamDef("TP_VEL_K", 0.5, 0.01, 10.0, "1/s", "velocity loop: speed error to acceleration"),
+    ParamDef("TP_TD_VEL", 0.1, 0.01, 2.0, "m/s", "velocity profile: descent speed at touchdown"),
 )
 
 PARAMS: Final[Mapping[str, ParamDef]] = {d.name: d for d in _DEFS}

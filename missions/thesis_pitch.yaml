@@ -64,6 +64,9 @@ vehicle:
 
 initial_state:                 # table 3 and section 6.2.1
   alt_m: 80000
+  # The thesis has no landing target; ours lies where the velocity profile's horizontal braking at TP_ACC_H
+  # (10 m/s2) stops the 2121.3 m/s: 2121.3^2 / (2 x 10) = 225 km downrange (north, the initial heading).
+  pos_n_m: -225000.0
   mass_kg: 228000
   vel_body_m_s: [2000.0, 0.0, 1000.0]
   euler_deg: [0.0, 45.0, 0.0]
