@@ -41,6 +41,7 @@ import numpy as np
 from booster.frames import Vec3, rotation_matrix, thesis_pitch_rad
 from booster.mission import Mission
 from booster.protocol import N_CHANNELS, Channel, FlightMode, WrenchChannel
+from fsw import vehicle_model
 from fsw.attitude_mpc import MpcSettings
 from fsw.control import pointing_error_b
 from fsw.flight_software import LANDED_TO_SAFED_S, FlightSoftware
@@ -147,18 +148,30 @@ class VelocityGains:
     accel_max_m_s2: float
     k_vel_per_s: float
     touchdown_m_s: float
+    qbar_max_pa: float
 
     @staticmethod
     def from_params(params: ParamStore) -> VelocityGains:
         return VelocityGains(
-            params["TP_ACC_H"], params["TP_ACC_V"], params["TP_ACC_MAX"], params["TP_VEL_K"], params["TP_TD_VEL"]
+            params["TP_ACC_H"],
+            params["TP_ACC_V"],
+            params["TP_ACC_MAX"],
+            params["TP_VEL_K"],
+            params["TP_TD_VEL"],
+            params["TP_QBAR_MAX"],
         )
 
 
 def velocity_accel_cmd_ned(
-    pos_from_target_ned_m: np.ndarray, vel_ned_m_s: np.ndarray, feet_height_m: float, gains: VelocityGains
+    pos_from_target_ned_m: np.ndarray,
+    vel_ned_m_s: np.ndarray,
+    feet_height_m: float,
+    air_density_kg_m3: float,
+    gravity_m_s2: float,
+    gains: VelocityGains,
 ) -> np.ndarray:
-    """The acceleration (NED, gravity not included) that keeps the stage on its braking curves."""
+    """The acceleration (NED, gravity not included) that keeps the stage on its braking curves, its descent slowed
+    so the dynamic pressure stays under qbar_max (the horizontal speed counted: it may stop the descent)."""
     offset = pos_from_target_ned_m[:2]
     distance = float(np.hypot(offset[0], offset[1]))
     speed_h, decel_h = braking_curve(distance, gains.accel_h_m_s2, HORIZONTAL_K_POS)
@@ -170,8 +183,16 @@ def velocity_accel_cmd_ned(
     speed_v, decel_v = braking_curve(feet_height_m, gains.accel_v_m_s2, VERTICAL_K_POS)
     v_sp[2] = gains.touchdown_m_s + speed_v
     a_ff[2] = -decel_v
+    speed_sq_max = 2.0 * gains.qbar_max_pa / max(air_density_kg_m3, 1e-12)
+    descent_max = math.sqrt(max(speed_sq_max - float(vel_ned_m_s[0] ** 2 + vel_ned_m_s[1] ** 2), 0.0))
+    if v_sp[2] > descent_max:
+        v_sp[2], a_ff[2] = descent_max, 0.0
     accel = a_ff + gains.k_vel_per_s * (v_sp - vel_ned_m_s)
-    return np.clip(accel, -gains.accel_max_m_s2, gains.accel_max_m_s2)
+    accel = np.clip(accel, -gains.accel_max_m_s2, gains.accel_max_m_s2)
+    # Vertically the forces only brake: gravity does the accelerating, so the stage first flies the ballistic
+    # arc of its 707 m/s climb (the thesis's figure 34: speed down, then up in the fall, then braked).
+    accel[2] = min(float(accel[2]), gravity_m_s2)
+    return accel
 
 
 # --- the flight software -------------------------------------------------------------------------------------
@@ -382,11 +403,16 @@ class ThesisPitchSoftware(FlightSoftware):
         else:
             alpha = self.frame_dt_s / (AERO_FILTER_TAU_S + self.frame_dt_s)
             self._aero_ned_n = self._aero_ned_n + alpha * (measured - self._aero_ned_n)
+        g = self.model.gravity_m_s2(nav.alt_m)
         accel = velocity_accel_cmd_ned(
-            nav.pos_ned_m - self.guidance.target_ned_m, nav.vel_ned_m_s, nav.feet_height_m(), self.velocity_gains
+            nav.pos_ned_m - self.guidance.target_ned_m,
+            nav.vel_ned_m_s,
+            nav.feet_height_m(),
+            vehicle_model.air_density_kg_m3(nav.alt_m),
+            g,
+            self.velocity_gains,
         )
-        gravity = np.array((0.0, 0.0, self.model.gravity_m_s2(nav.alt_m)))
-        force: np.ndarray = nav.mass_kg * (accel - gravity) - self._aero_ned_n
+        force: np.ndarray = nav.mass_kg * (accel - np.array((0.0, 0.0, g))) - self._aero_ned_n
         return force
 
     def task_command(self) -> None:
