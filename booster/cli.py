@@ -96,6 +96,34 @@ def _cmd_gcs(args: argparse.Namespace) -> int:
     return gcs(args)
 
 
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from experiments.compare import (
+        DEFAULT_DISTURBANCES_N_M,
+        CompareError,
+        check_disturbances,
+        compare,
+        parse_controllers,
+    )
+
+    try:
+        controllers = parse_controllers(args.controllers)
+        disturbances = check_disturbances(DEFAULT_DISTURBANCES_N_M if args.disturbance is None else args.disturbance)
+    except CompareError as error:
+        print(f"booster compare: {error}", file=sys.stderr)
+        return EXIT_USAGE
+
+    def progress(row: dict[str, object]) -> None:
+        print(
+            f"{row['controller']} {row['settings']} {row['disturbance_n_m']:g} N m: pitch error mean "
+            f"{row['pitch_error_mean_deg']} max {row['pitch_error_max_deg']} deg, {row['outcome']}",
+            flush=True,
+        )
+
+    compare(args.mission, controllers, disturbances, args.seed, args.out, tuple(args.set or ()), progress)
+    print(f"compare.json, compare.md and the plots in {args.out}")
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="booster", description="Reusable-booster landing SITL over MAVLink")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -128,6 +156,22 @@ def build_parser() -> argparse.ArgumentParser:
     fsw.add_argument("--realtime", action="store_true", help="own fixed-rate loop on the wall clock")
     fsw.add_argument("--speed", type=float, default=1.0, help="real-time speed factor (as the plant's)")
     fsw.set_defaults(handler=_cmd_fsw)
+
+    compare = sub.add_parser(
+        "compare", help="the thesis's PID-against-MPC experiment: each controller and setting, with disturbances"
+    )
+    _add_common(compare)
+    compare.add_argument("--controllers", default="pid,mpc", help="comma-separated: pid, mpc (default both)")
+    compare.add_argument(
+        "--disturbance",
+        type=float,
+        nargs="+",
+        default=None,
+        metavar="N_M",
+        help="constant body-y disturbance moments to fly besides none (default 1e4 1e5 1e6)",
+    )
+    compare.add_argument("--out", type=Path, required=True, help="where compare.json, compare.md and PNGs go")
+    compare.set_defaults(handler=_cmd_compare)
 
     from groundstation.launcher import add_arguments
 
