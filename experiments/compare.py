@@ -129,12 +129,14 @@ def fly(mission: Mission, spec: FlightSpec, seed: int) -> Trace:
         fsw = executive.fsw
         if not fsw.separated or not out.truth.actuators.separated:
             return
-        pitch = math.degrees(out.truth.pitch_rad)
+        setpoint = fsw.pitch_setpoint_deg()
+        # Kept within 180 deg of the setpoint: a stage a little past 180 deg is at 180.1, not at -179.9.
+        pitch = setpoint + wrap_deg(math.degrees(out.truth.pitch_rad) - setpoint)
         trace.t_s.append(out.truth.t_s)
         trace.pitch_deg.append(pitch)
-        trace.setpoint_deg.append(fsw.pitch_setpoint_deg())
+        trace.setpoint_deg.append(setpoint)
         if wrench:
-            trace.error_deg.append(abs(wrap_deg(fsw.pitch_setpoint_deg() - pitch)))
+            trace.error_deg.append(abs(pitch - setpoint))
             return
         guidance = fsw.out.guidance
         if guidance is None or fsw.sequencer.mode not in POINTING_MODES:
