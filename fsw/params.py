@@ -125,7 +125,8 @@ _DEFS: Final = (
     ParamDef("TP_ACC_V", 2.0, 0.5, 20.0, "m/s2", "velocity profile: vertical braking to the deck"),
     ParamDef("TP_ACC_MAX", 30.0, 1.0, 80.0, "m/s2", "largest acceleration the velocity loop commands, per axis"),
     ParamDef("TP_VEL_K", 0.5, 0.01, 10.0, "1/s", "velocity loop: speed error to acceleration"),
-    # Aimed low: the estimate sits ~0.3 m above the deck at contact (barometer bias), the curve adds 0.2 /s x that.
+    # Aimed low: at 0.1 m/s the stage touched at 0.167 (the curve's 0.2 /s slope on a height estimate ~0.3 m high
+    # at contact, we infer); at 0.03 it touches at 0.047, under the thesis's 0.09.
     ParamDef("TP_TD_VEL", 0.03, 0.01, 2.0, "m/s", "velocity profile: descent speed at touchdown"),
     # The thesis's kp (3.1e6 N m/rad) beats the air's destabilising stiffness (tail first the centre of pressure
     # is 2.6 m ahead of the centre of mass: q S CN_alpha d = q x 758 N m/rad) only below ~4 kPa.
