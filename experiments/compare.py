@@ -302,16 +302,17 @@ def plot(traces: list[Trace], out_dir: Path) -> list[Path]:
         ]
         if not disturbed:
             continue
-        fig, ax = plt.subplots(figsize=(7, 4))
-        for trace in disturbed:
+        # One panel per level, each on its own scale: 1e4 N m moves the pitch a hundredth of what 1e6 does.
+        fig, panels_d = plt.subplots(1, len(disturbed), figsize=(4.5 * len(disturbed), 3.6), squeeze=False)
+        for ax, trace in zip(panels_d[0], disturbed, strict=True):
             n = min(len(trace.pitch_deg), len(base.pitch_deg))
-            diff = (np.asarray(trace.pitch_deg[:n]) - np.asarray(base.pitch_deg[:n]) + 180.0) % 360.0 - 180.0
-            ax.plot(trace.t_s[:n], diff, label=f"{trace.spec.disturbance_n_m:.0e} N m", linewidth=1.0)
-        ax.set_title(f"{base.spec.controller} {base.spec.settings}: disturbed minus undisturbed pitch")
-        ax.set_xlabel("time since separation (s)")
-        ax.set_ylabel("pitch difference (deg)")
-        ax.grid(True, linewidth=0.3)
-        ax.legend(fontsize=7)
+            diff = np.asarray(trace.pitch_deg[:n]) - np.asarray(base.pitch_deg[:n])
+            ax.plot(trace.t_s[:n], (diff + 180.0) % 360.0 - 180.0, linewidth=1.0)
+            ax.set_title(f"{trace.spec.disturbance_n_m:.0e} N m", fontsize=9)
+            ax.set_xlabel("time since separation (s)")
+            ax.set_ylabel("disturbed - undisturbed pitch (deg)")
+            ax.grid(True, linewidth=0.3)
+        fig.suptitle(f"{base.spec.controller} {base.spec.settings}: disturbed minus undisturbed pitch")
         fig.tight_layout()
         path = out_dir / f"disturbed_{base.spec.controller}_{base.spec.settings}.png"
         fig.savefig(path, dpi=110)
