@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from experiments.compare import FlightSpec, Trace, flight_mission, fly, load_raw
+from experiments.compare import FlightSpec, Trace, flight_mission, fly, load_raw, max_difference_deg
 from tests.conftest import MISSIONS
 
 # Ramps at 5 deg/s (five times the mission's) with a 2 s hold: the profile's three corners come within 47 s.
@@ -54,3 +54,23 @@ def test_the_thesis_gains_track_several_times_worse_than_ours(raw: dict[str, obj
     # Eq. 43's PID has a slow pole near 0.05 rad/s (kp / kd): at these ramps it lags by degrees (measured 4.1).
     thesis = settled_errors(short_flight(raw, "pid", "thesis"))
     assert float(np.max(thesis)) > 2.0 * MAX_ERROR_DEG
+
+
+# The issue's targets on the whole mission (ours against the thesis's figures, ERRATA.md): (mean, max) pitch
+# error and the largest difference under 1e4 N m. Four flights of ~530 s: minutes, so slow.
+TARGETS = {"pid": (0.106, 0.716, 0.148), "mpc": (0.078, 0.412, 0.003)}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("controller", ["pid", "mpc"])
+def test_ours_beats_the_thesis_on_the_whole_mission(raw: dict[str, object], controller: str) -> None:
+    mean_max, max_max, diff_max = TARGETS[controller]
+    flights = {}
+    for level in (0.0, 1.0e4):
+        spec = FlightSpec(controller, "ours", level)
+        flights[level] = fly(flight_mission(raw, "thesis_pitch", spec, ()), spec, seed=1)
+    undisturbed = flights[0.0]
+    assert undisturbed.outcome == "landed"
+    assert float(np.mean(undisturbed.error_deg)) < mean_max
+    assert float(np.max(undisturbed.error_deg)) < max_max
+    assert max_difference_deg(flights[1.0e4], undisturbed) <= diff_max
