@@ -130,6 +130,8 @@ def fly(mission: Mission, spec: FlightSpec, seed: int) -> Trace:
         if not fsw.separated or not out.truth.actuators.separated:
             return
         setpoint = fsw.pitch_setpoint_deg()
+        if trace.setpoint_deg:  # unwrapped: a setpoint through 180 deg goes on to 181, not to -179
+            setpoint = trace.setpoint_deg[-1] + wrap_deg(setpoint - trace.setpoint_deg[-1])
         # Kept within 180 deg of the setpoint: a stage a little past 180 deg is at 180.1, not at -179.9.
         pitch = setpoint + wrap_deg(math.degrees(out.truth.pitch_rad) - setpoint)
         trace.t_s.append(out.truth.t_s)
