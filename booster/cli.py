@@ -72,16 +72,21 @@ def _address(text: str) -> tuple[str, int]:
 
 def _cmd_fsw(args: argparse.Namespace) -> int:
     from fsw.executive import serve
+    from fsw.params import ParamError
 
     mission = _mission(args)
-    return serve(
-        mission,
-        plant_address=args.plant,
-        gcs_address=args.gcs,
-        out_dir=args.out,
-        realtime=args.realtime,
-        speed=args.speed,
-    )
+    try:
+        return serve(
+            mission,
+            plant_address=args.plant,
+            gcs_address=args.gcs,
+            out_dir=args.out,
+            realtime=args.realtime,
+            speed=args.speed,
+        )
+    except ParamError as error:  # the mission's fsw.parameters, checked against the table before anything runs
+        print(f"booster fsw: {args.mission}: fsw.parameters: {error}", file=sys.stderr)
+        return EXIT_USAGE
 
 
 def _cmd_fly(args: argparse.Namespace) -> int:

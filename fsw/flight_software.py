@@ -101,6 +101,9 @@ class FlightSoftware:
         self.out = CycleOutputs()
         self._imu: ImuReading | None = None
         self._gps: list[GpsReading] = []
+        self._handover_fixes = 0  # GPS fixes averaged while attached
+        self._handover_pos_m = np.zeros(3)
+        self._handover_vel_m_s = np.zeros(3)
         self._alts: list[tuple[str, AltitudeReading]] = []
         self._last_radar_t_s = -math.inf
         self._nav: NavState | None = None
@@ -204,19 +207,29 @@ class FlightSoftware:
             return
         self.t_s = imu.t_s
         if not self.released:
-            # Attached to the second stage: take the handover from each fresh GPS fix, nothing to propagate.
-            if gps:
-                fix = gps[-1]
+            # Attached to the second stage, which holds the stage at the handover state: nothing to propagate,
+            # and every fix measures the same state, so their mean is the handover (its sigma falls as 1/sqrt(n);
+            # the first fix alone left metres of error at separation).
+            for fix in gps:
+                if not (np.all(np.isfinite(fix.pos_ned_m)) and np.all(np.isfinite(fix.vel_ned_m_s))):
+                    self.ekf.stats.bad_frames += 1  # rejected and flagged, as the estimator's own updates do
+                    continue
+                self._handover_fixes += 1
+                share = 1.0 / self._handover_fixes
+                self._handover_pos_m += share * (fix.pos_ned_m - self._handover_pos_m)
+                self._handover_vel_m_s += share * (fix.vel_ned_m_s - self._handover_vel_m_s)
+            if gps and self._handover_fixes:
+                fix, root_n = gps[-1], math.sqrt(self._handover_fixes)
                 self.ekf.initialise(
                     imu.t_s,
-                    fix.pos_ned_m,
-                    fix.vel_ned_m_s,
+                    self._handover_pos_m.copy(),
+                    self._handover_vel_m_s.copy(),
                     self._handover_q,
-                    (fix.sigma_h_m, fix.sigma_h_m, fix.sigma_v_m),
-                    fix.sigma_vel_m_s,
+                    (fix.sigma_h_m / root_n, fix.sigma_h_m / root_n, fix.sigma_v_m / root_n),
+                    fix.sigma_vel_m_s / root_n,
                     math.radians(1.0),
                 )
-                vn, ve = fix.vel_ned_m_s[0], fix.vel_ned_m_s[1]
+                vn, ve = self._handover_vel_m_s[0], self._handover_vel_m_s[1]
                 self.plane_heading_rad = math.atan2(ve, vn) if math.hypot(vn, ve) > 1.0 else 0.0
         elif self.ekf.initialised:
             self.ekf.propagate(imu, self.frame_dt_s)
@@ -257,8 +270,9 @@ class FlightSoftware:
 
     def task_predict(self) -> None:
         nav = self._nav
-        if nav is not None and self.sequencer.mode in (FlightMode.ENTRY_BURN, FlightMode.AERO_DESCENT):
-            self.guidance.update_impact(nav, fins_out=True)
+        mode = self.sequencer.mode
+        if nav is not None and mode in (FlightMode.ENTRY_BURN, FlightMode.AERO_DESCENT):
+            self.guidance.update_impact(nav, fins_out=True, steer=mode == FlightMode.AERO_DESCENT)
 
     def task_plan(self) -> None:
         nav = self._nav

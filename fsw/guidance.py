@@ -261,7 +261,9 @@ class Guidance:
         self._lean_accel = np.zeros(2)  # the horizontal thrust specific force commanded last
         self.wind = WindEstimator(params["GDN_WIND_TAU"])
 
-    def update_impact(self, nav: NavState, fins_out: bool) -> np.ndarray:
+    def update_impact(self, nav: NavState, fins_out: bool, steer: bool = True) -> np.ndarray:
+        """The coasting impact; with `steer` (the aero descent) also the ignition on the way and the steering
+        coasts, which the entry burn does not use (they are two thirds of the predictor's time)."""
         mass, x_cm = nav.mass_kg, nav.x_cm_m
 
         ceiling_m = self.params["SEQ_LAND_MAX_ALT"]
@@ -271,11 +273,16 @@ class Guidance:
                 return -1.0  # the sequencer never lights the burn up there
             return self._ignition_margin_m_s(-float(p_[2]) - x_cm, float(v_[2]), mass)
 
-        prediction = predict_impact(self.model, nav, fins_out, drag_scale=self.drag_scale, ignition_margin=margin)
+        prediction = predict_impact(
+            self.model, nav, fins_out, drag_scale=self.drag_scale, ignition_margin=margin if steer else None
+        )
         impact = prediction.impact
         self.impact_ned_m = impact.pos_ned_m
         self.ignition = prediction.ignition
         self._predicted_at_s = nav.t_s
+        if not steer:
+            self.steering = None
+            return self.impact_ned_m
         aim = prediction.ignition if prediction.ignition is not None else impact
         horizon = max(aim.time_to_go_s, self.params["GDN_AERO_TGO_MIN"])
         self.steering = steering_response(self.model, nav, fins_out, horizon, self.drag_scale)

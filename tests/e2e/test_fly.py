@@ -286,13 +286,25 @@ def test_a_bad_mission_file_exits_2_and_names_the_key(tmp_path: Path) -> None:
 
 
 def test_a_mission_the_flight_software_refuses_at_start_up_exits_2(tmp_path: Path) -> None:
+    """A parameter the FSW's table refuses (the schema does not know the table): the FSW exits before it
+    runs, naming the key and the range, and the run still writes everything."""
     out = tmp_path / "run"
-    result = fly(out, str(REPO / "missions" / "thesis_pitch.yaml"), "--wait", "60", "--no-rerun")
+    result = fly(
+        out,
+        str(REPO / "missions" / "terminal_descent.yaml"),
+        "--set",
+        "fsw.parameters.GDN_MAX_TILT=99",
+        "--wait",
+        "60",
+        "--no-rerun",
+    )
     assert result.returncode == 2, result.stderr
     report = report_of(out)
     assert report["outcome"] == "error"
-    assert "refused at start-up" in report["outcome_reason"] and "ideal_wrench" in report["outcome_reason"]
-    assert "ideal_wrench" in result.stderr
+    reason = report["outcome_reason"]
+    assert "refused at start-up" in reason and "fsw.parameters: GDN_MAX_TILT = 99.0 outside [0.0, 30.0]" in reason
+    assert "Traceback" not in reason and "raise " not in reason
+    assert "GDN_MAX_TILT" in result.stderr
     for name in ("report.json", "flight.tlog", "gcs.log", "plant.log", "fsw.log"):
         assert (out / name).exists(), name
 
