@@ -220,10 +220,11 @@ class FlightSoftware:
                 self._handover_vel_m_s += share * (fix.vel_ned_m_s - self._handover_vel_m_s)
             if gps and self._handover_fixes:
                 fix, root_n = gps[-1], math.sqrt(self._handover_fixes)
+                pos, vel = self._handover_pos_m, self._handover_vel_m_s
                 self.ekf.initialise(
                     imu.t_s,
-                    self._handover_pos_m.copy(),
-                    self._handover_vel_m_s.copy(),
+                    (float(pos[0]), float(pos[1]), float(pos[2])),
+                    (float(vel[0]), float(vel[1]), float(vel[2])),
                     self._handover_q,
                     (fix.sigma_h_m / root_n, fix.sigma_h_m / root_n, fix.sigma_v_m / root_n),
                     fix.sigma_vel_m_s / root_n,
