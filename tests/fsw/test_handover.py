@@ -1,0 +1,53 @@
+"""The estimate at separation: while attached, the second stage holds the booster at the handover state, so
+every GPS fix measures the same state and the EKF starts from their mean, its sigma falling as 1/sqrt(n)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from fsw.estimator import GpsReading, ImuReading
+from fsw.flight_software import FlightSoftware
+from fsw.params import ParamStore
+from tests.conftest import make_mission
+
+IMU = ImuReading(0.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.2, 0.0, 0.4))
+
+
+def _fix(t_s: float, pos: tuple[float, float, float], vel: tuple[float, float, float]) -> GpsReading:
+    return GpsReading(t_s, pos, vel, 1.5, 3.0, 0.05)
+
+
+def test_attached_fixes_are_averaged_and_sigma_shrinks() -> None:
+    fsw = FlightSoftware(make_mission("f9_downrange"), ParamStore())
+    rng = np.random.default_rng(3)
+    truth_pos = np.array([-340_000.0, 10.0, -80_000.0])
+    truth_vel = np.array([1880.0, 0.0, -500.0])
+    fixes = []
+    for k in range(16):
+        pos = truth_pos + rng.normal(0.0, [1.5, 1.5, 3.0])
+        vel = truth_vel + rng.normal(0.0, 0.05, 3)
+        fixes.append((pos, vel))
+        fsw.on_gps(_fix(0.1 * k, (pos[0], pos[1], pos[2]), (vel[0], vel[1], vel[2])))
+        fsw.on_imu(IMU, None)
+        fsw.task_estimate()
+    mean_pos = np.mean([f[0] for f in fixes], axis=0)
+    mean_vel = np.mean([f[1] for f in fixes], axis=0)
+    np.testing.assert_allclose(fsw.ekf.p, mean_pos, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(fsw.ekf.v, mean_vel, rtol=0, atol=1e-9)
+    sigma = np.sqrt(np.diag(fsw.ekf.P)[:3])
+    np.testing.assert_allclose(sigma, [1.5 / 4.0, 1.5 / 4.0, 3.0 / 4.0], rtol=1e-12)  # sqrt(16) = 4
+
+
+def test_a_non_finite_attached_fix_is_rejected_and_counted() -> None:
+    fsw = FlightSoftware(make_mission("f9_downrange"), ParamStore())
+    fsw.on_gps(_fix(0.0, (1.0, 2.0, -80_000.0), (1880.0, 0.0, -500.0)))
+    fsw.on_imu(IMU, None)
+    fsw.task_estimate()
+    fsw.on_gps(_fix(0.1, (math.nan, 2.0, -80_000.0), (1880.0, 0.0, -500.0)))
+    fsw.on_imu(IMU, None)
+    fsw.task_estimate()
+    assert fsw.ekf.stats.bad_frames == 1
+    np.testing.assert_allclose(fsw.ekf.p, [1.0, 2.0, -80_000.0])
+    assert np.all(np.isfinite(fsw.ekf.P))
