@@ -90,7 +90,9 @@ class Tracking:
         if not in_flight or pitch is None or setpoint is None or pitch[0] != setpoint[0]:
             return
         if math.isfinite(pitch[1] - setpoint[1]):
-            self.errors_deg.append(abs(pitch[1] - setpoint[1]))
+            # Both lie in (-180, 180]: a stage near 180 deg (engines first, retrograde) is the same attitude
+            # on either side of the wrap.
+            self.errors_deg.append(abs((pitch[1] - setpoint[1] + 180.0) % 360.0 - 180.0))
         self._pitch = self._setpoint = None  # one sample per pair
 
 

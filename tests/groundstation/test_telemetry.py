@@ -14,7 +14,7 @@ from booster import protocol as p
 from booster.link import MavEndpoint, MavMessage, MemoryTransport, mavlink
 from booster.protocol import FlightMode
 from groundstation.report import RunInputs, build_report, json_safe, modes_section, write_report
-from groundstation.telemetry import NAMED_SERIES, FlightState, ModeChange, Text, series_of
+from groundstation.telemetry import NAMED_SERIES, FlightState, ModeChange, Text, Tracking, series_of
 from groundstation.tlog import TlogWriter, tlog_record
 
 _PACKER = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
@@ -150,3 +150,13 @@ def test_the_report_is_valid_json_even_with_non_finite_figures(tmp_path: Path) -
     write_report(path, {"x": float("nan")})
     assert json.loads(path.read_text()) == {"x": None}
     assert not path.with_suffix(".json.tmp").exists()
+
+
+def test_pitch_error_is_taken_across_the_wrap() -> None:
+    """Pitch and setpoint each lie in (-180, 180]: a retrograde stage at 179.8 deg against a setpoint of
+    -179.9 deg is 0.3 deg off, not 359.7."""
+    tracking = Tracking()
+    for t_s, pitch, setpoint in ((1.0, 179.8, -179.9), (2.0, -179.5, 179.9), (3.0, 90.0, 88.0)):
+        tracking.add("pitch_deg", t_s, pitch, True)
+        tracking.add("pitch_sp", t_s, setpoint, True)
+    assert tracking.errors_deg == pytest.approx([0.3, 0.6, 2.0], abs=1e-9)
