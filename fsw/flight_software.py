@@ -175,7 +175,14 @@ class FlightSoftware:
 
     @property
     def nav_ready(self) -> bool:
-        return self.ekf.initialised
+        """An estimate to fly on: initialised, and before separation the handover's mean of fixes settled to
+        EKF_READY_POS_M (one GPS fix left metres of error at separation)."""
+        if not self.ekf.initialised:
+            return False
+        if self.released:
+            return True
+        sigma_m = float(np.sqrt(np.max(np.diag(self.ekf.P)[:3])))
+        return sigma_m <= self.params["EKF_READY_POS_M"]
 
     @property
     def nav(self) -> NavState | None:

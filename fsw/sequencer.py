@@ -115,7 +115,9 @@ class Sequencer:
             if self.mode != FlightMode.STANDBY:
                 return Decision(MAV_RESULT_DENIED, f"cannot arm in {self.mode.name}")
             if not nav_ready and not force:
-                return Decision(MAV_RESULT_TEMPORARILY_REJECTED, "navigation not ready (no GPS fix yet)")
+                return Decision(
+                    MAV_RESULT_TEMPORARILY_REJECTED, "navigation not ready (no GPS fix, or the handover not settled)"
+                )
             self.armed = True
             return Decision(MAV_RESULT_ACCEPTED, "armed")
         if self.in_flight and not force:

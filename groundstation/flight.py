@@ -16,7 +16,7 @@ from groundstation.status import StatusLine, status_text
 log = logging.getLogger("booster.gcs")
 
 VEHICLE_TIMEOUT_S: Final = 30.0  # the FSW imports numpy, scipy, osqp and pymavlink before it speaks
-NAV_WAIT_S: Final = 30.0  # arming is refused until the vehicle's navigation has its first GPS fix
+NAV_WAIT_S: Final = 30.0  # arming is refused until the vehicle's navigation has settled on its GPS fixes
 END_LINGER_S: Final = 1.5  # after the vehicle safes itself, listen this long for its last telemetry
 CHECK_EVERY_S: Final = 0.1  # wall seconds between checks of the processes and the link
 

@@ -7,6 +7,8 @@ import math
 
 import numpy as np
 
+from booster.link import mavlink
+
 from fsw.estimator import GpsReading, ImuReading
 from fsw.flight_software import FlightSoftware
 from fsw.params import ParamStore
@@ -51,3 +53,21 @@ def test_a_non_finite_attached_fix_is_rejected_and_counted() -> None:
     assert fsw.ekf.stats.bad_frames == 1
     np.testing.assert_allclose(fsw.ekf.p, [1.0, 2.0, -80_000.0])
     assert np.all(np.isfinite(fsw.ekf.P))
+
+
+def test_arming_waits_for_the_handover_to_settle() -> None:
+    """EKF_READY_POS_M 1 m against fixes of 3 m vertical sigma: ready at the ninth fix (3 / sqrt(9) = 1), and
+    the arm command is answered TEMPORARILY_REJECTED before it."""
+    params = ParamStore()
+    assert params["EKF_READY_POS_M"] == 1.0
+    fsw = FlightSoftware(make_mission("f9_downrange"), params)
+    ready = []
+    for k in range(10):
+        fsw.on_gps(_fix(0.1 * k, (0.0, 0.0, -80_000.0), (1880.0, 0.0, -500.0)))
+        fsw.on_imu(IMU, None)
+        fsw.task_estimate()
+        ready.append(fsw.nav_ready)
+        if k == 0:
+            assert fsw.arm(True, False).result == mavlink.MAV_RESULT_TEMPORARILY_REJECTED
+    assert ready == [False] * 8 + [True, True]
+    assert fsw.arm(True, False).result == mavlink.MAV_RESULT_ACCEPTED
