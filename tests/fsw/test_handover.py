@@ -8,7 +8,6 @@ import math
 import numpy as np
 
 from booster.link import mavlink
-
 from fsw.estimator import GpsReading, ImuReading
 from fsw.flight_software import FlightSoftware
 from fsw.params import ParamStore
