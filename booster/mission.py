@@ -406,14 +406,18 @@ def parse_mission(data: Any, source: str = "<mission>", overrides: tuple[str, ..
         raise MissionError(_format_errors(source, error)) from None
 
 
-def load_mission(path: str | Path, overrides: tuple[str, ...] = ()) -> Mission:
+def read_mission_yaml(path: str | Path) -> Any:
+    """The mission file's raw YAML, before validation (a clear error for an unreadable or malformed file)."""
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
     except OSError as error:
         raise MissionError(f"{path}: cannot read: {error.strerror}") from None
     try:
-        data = yaml.safe_load(text)
+        return yaml.safe_load(text)
     except yaml.YAMLError as error:
         raise MissionError(f"{path}: not valid YAML: {error}") from None
-    return parse_mission(data, str(path), overrides)
+
+
+def load_mission(path: str | Path, overrides: tuple[str, ...] = ()) -> Mission:
+    return parse_mission(read_mission_yaml(path), str(path), overrides)

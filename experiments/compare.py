@@ -27,10 +27,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from booster.frames import body_x_ned
-from booster.mission import Mission, MissionError, parse_mission
+from booster.mission import Mission, MissionError, parse_mission, read_mission_yaml
 from booster.protocol import FlightMode
 from experiments.inprocess import fly_inprocess
 from fsw.executive import Executive
@@ -96,14 +95,7 @@ def settings_for(mission: Mission, controller: str) -> tuple[str, ...]:
 
 
 def load_raw(path: Path) -> dict[str, Any]:
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as error:
-        raise MissionError(f"{path}: cannot read: {error.strerror}") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as error:
-        raise MissionError(f"{path}: not valid YAML: {error}") from None
+    data = read_mission_yaml(path)
     if not isinstance(data, dict):
         raise MissionError(f"{path}: the top level must be a mapping")
     return data

@@ -289,17 +289,23 @@ class FlightSoftware:
             unlit = self.model.ignition_delay_s - (self.t_s - on) if on is not None else self.model.ignition_delay_s
             self.guidance.plan_landing(nav, max(unlit, 0.0))
 
+    def _autostarted(self) -> bool:
+        """Unattended runs (tests, Monte Carlo): arm and start at SEQ_AUTOSTART_S once navigation is ready, the
+        same start frame whatever the wall clock does. True in the frame it did."""
+        autostart = self.params["SEQ_AUTOSTART_S"]
+        if self.sequencer.mode == FlightMode.STANDBY and 0.0 < autostart <= self.t_s and self.nav_ready:
+            self.arm(True, False)
+            self.mission_start()
+            return True
+        return False
+
     def task_sequence(self) -> None:
         nav, seq, p = self._nav, self.sequencer, self.params
         if nav is None:
             return
         t = self.t_s
         mode = seq.mode
-        autostart = p["SEQ_AUTOSTART_S"]
-        if mode == FlightMode.STANDBY and autostart > 0.0 and t >= autostart and self.nav_ready:
-            # Unattended runs (tests, Monte Carlo): the same start frame whatever the wall clock does.
-            self.arm(True, False)
-            self.mission_start()
+        if self._autostarted():
             return
         if mode == FlightMode.COAST and separation_clear(seq.time_in_mode(t), p):
             seq.enter(FlightMode.FLIP, t, "clear of the second stage")

@@ -283,10 +283,7 @@ class ThesisPitchSoftware(FlightSoftware):
             return
         t = self.t_s
         mode = seq.mode
-        autostart = p["SEQ_AUTOSTART_S"]
-        if mode == FlightMode.STANDBY and autostart > 0.0 and t >= autostart and self.nav_ready:
-            self.arm(True, False)
-            self.mission_start()
+        if self._autostarted():
             return
         profile = self.profile
         if mode == FlightMode.COAST:
