@@ -323,9 +323,15 @@ class FlightSoftware:
                 self.guidance.reset_steering()
         elif mode == FlightMode.AERO_DESCENT and landing_burn_due(self.guidance.ignition_due(nav), nav, p):
             seq.enter(FlightMode.LANDING_BURN, t, f"landing burn at {nav.feet_height_m():.0f} m")
-        elif mode == FlightMode.LANDING_BURN and touched_down(nav, p, self.plant_touchdown):
+        else:
+            self._sequence_touchdown(nav)
+
+    def _sequence_touchdown(self, nav: NavState) -> None:
+        """The end of every flight, whatever flew it: touchdown from the landing burn, safed after it."""
+        seq, t = self.sequencer, self.t_s
+        if seq.mode == FlightMode.LANDING_BURN and touched_down(nav, self.params, self.plant_touchdown):
             seq.enter(FlightMode.LANDED, t, "touchdown")
-        elif mode == FlightMode.LANDED and seq.time_in_mode(t) >= LANDED_TO_SAFED_S:
+        elif seq.mode == FlightMode.LANDED and seq.time_in_mode(t) >= LANDED_TO_SAFED_S:
             seq.armed = False
             seq.enter(FlightMode.SAFED, t, "safed after touchdown")
 

@@ -44,10 +44,10 @@ from booster.protocol import N_CHANNELS, Channel, FlightMode, WrenchChannel
 from fsw import vehicle_model
 from fsw.attitude_mpc import MpcSettings
 from fsw.control import pointing_error_b
-from fsw.flight_software import LANDED_TO_SAFED_S, FlightSoftware
+from fsw.flight_software import FlightSoftware
 from fsw.guidance import GuidanceOutput, NavState
 from fsw.params import ParamStore
-from fsw.sequencer import Decision, legs_due, touched_down
+from fsw.sequencer import Decision, legs_due
 
 AERO_FILTER_TAU_S = 0.5  # the measured air force is smoothed: accelerometer noise times 228 t is 5 kN
 HORIZONTAL_K_POS = 0.2  # 1/s: the braking curves turn linear near their goal (no infinite slope at zero)
@@ -292,11 +292,8 @@ class ThesisPitchSoftware(FlightSoftware):
             seq.enter(FlightMode.LANDING_BURN, t, f"final braking at {nav.feet_height_m():.0f} m")
         elif mode == FlightMode.FLIP and profile is not None and self._profile_time_s() >= profile.corners_s[2]:
             seq.enter(FlightMode.AERO_DESCENT, t, f"pitch profile holds {math.degrees(profile.final_rad):.0f} deg")
-        elif mode == FlightMode.LANDING_BURN and touched_down(nav, p, self.plant_touchdown):
-            seq.enter(FlightMode.LANDED, t, "touchdown")
-        elif mode == FlightMode.LANDED and seq.time_in_mode(t) >= LANDED_TO_SAFED_S:
-            seq.armed = False
-            seq.enter(FlightMode.SAFED, t, "safed after touchdown")
+        else:
+            self._sequence_touchdown(nav)
 
     def task_guide(self) -> None:
         nav, mode, profile = self._nav, self.sequencer.mode, self.profile
