@@ -1,0 +1,498 @@
+"""The landing burn as one convex problem in three dimensions, solved by OSQP.
+
+State per node, NED relative to the aim point (over the target at the end height), and the lean the stage has:
+x = (p_n, p_e, p_d, v_n, v_e, v_d, a_n, a_e). Inputs: the thrust's horizontal specific force commanded u_h and
+its upward one w. Along the burn
+
+    p' = v
+    v_h' = c a_h - k_h v_h + d_h        the lean's net effect (thrust less the body lift it causes), the
+                                        crossflow's damping, the push the model misses
+    v_d' = g - w - k_d v_d + d_d        the axial drag as a damping, linearised about the reference speed
+    a_h' = (u_h - a_h) / tau            the lean lags the command (the attitude loop)
+
+discretised exactly per step with the inputs held. Every constraint is linear:
+
+- thrust magnitude: w_min <= w <= w_max. `w_min` is the throttle floor over the mass (a floor on the upward
+  part is a floor on the magnitude), `w_max` full thrust times the cosine of the cone; 0 while the engine
+  starts. Before ignition the floor is relaxed to 0 (see below).
+- pointing cone: |u_h| <= tan(theta) w, an inscribed octagon; theta shrinks near the deck.
+- glide slope: |p_h| <= cot(gamma) h + r0, an octagon, and h >= 0; soft, one slack per node.
+- the lean's rate (the attitude loop's pace).
+- the end: position and velocity equal to the aim, as an exact (L1) penalty: met to the solver's tolerance
+  where they can be, the least miss where they cannot, so the problem is feasible from any state.
+
+Ignition from the problem. With the floor relaxed to zero and fuel as the cost, a stage that cannot hover
+burns as late as it can: it coasts, then burns at the ceiling, so the plan's first thrust step is the
+ignition, and the time to go that costs least is the shortest that still stops (G-FOLD's line search,
+`golden_section`). Once lit, the floor holds and the end time is fixed: the horizon shrinks as the burn goes on
+and is never postponed.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import osqp
+
+from fsw.qp_build import TripletPattern, lag_chain_step, phi, phi_integral
+
+N_STATE = 8
+N_INPUT = 3  # u_n, u_e (the lean commanded, as the thrust's horizontal specific force), w (upward)
+_P, _V, _A = 0, 3, 6
+_W = 2  # the upward input's offset in an input
+_DIRECTIONS = np.array([(math.cos(k * math.pi / 4), math.sin(k * math.pi / 4)) for k in range(4)])
+_INSCRIBED = math.cos(math.pi / 8)  # an octagon inside the circle, not around it
+_SOLVED = frozenset({int(osqp.SolverStatus.OSQP_SOLVED)})
+N_END = 6  # the end's position and velocity, one slack each
+UNIT_POS, UNIT_VEL = 100.0, 10.0
+LIT_SHARE = 0.05  # of the ceiling: a step burning less than this is a coasting step
+
+
+@dataclass(frozen=True, slots=True)
+class BurnWeights:
+    fuel: float  # per m/s of the thrust's velocity change (linear in w dt)
+    up_effort: float  # per (m/s^2)^2 s of w: once lit, an even burn keeps margin on both sides
+    up_change: float  # per (m/s^2)^2 of step-to-step change of w
+    lean_effort: float  # per (m/s^2)^2 s of |u_h|
+    lean_change: float  # per (m/s^2)^2 of step-to-step change of u_h
+    end_miss: float  # per m and per m/s at the end (linear: exact where the aim can be met)
+    end_miss_sq: float  # per m^2 and per (m/s)^2 at the end
+    end_lean: float  # per (m/s^2)^2 of lean left at the end
+    glide_slack: float  # per m outside the glide cone (linear, and a hundredth of it squared)
+
+
+@dataclass(frozen=True, slots=True)
+class BurnReference:
+    """What the plan linearises about, per step k = 0..N-1; the end as the aim's state."""
+
+    dt_s: float
+    gravity_m_s2: float
+    lean_effectiveness: np.ndarray  # c
+    damping_h_per_s: np.ndarray  # k_h
+    damping_d_per_s: np.ndarray  # k_d
+    up_min_m_s2: np.ndarray  # w's floor (0: the engine may coast, or is starting)
+    up_max_m_s2: np.ndarray  # w's ceiling (0 while starting)
+    tilt_tan: np.ndarray  # tan of the tilt limit
+    lean_rate_m_s3: np.ndarray
+    lean_lag_s: float
+    glide_cot: float
+    glide_floor_m: float
+    end_vel_ned_m_s: np.ndarray  # the velocity aimed for at the end (the position is the origin)
+
+
+@dataclass(frozen=True, slots=True)
+class BurnPlan:
+    t0_s: float
+    dt_s: float
+    inputs: np.ndarray  # N x 3: u_n, u_e, w
+    states: np.ndarray  # (N+1) x 8
+    cost: float
+    end_miss: float  # sum of the end's slacks (m and m/s): 0 when the aim is met
+    solve_time_s: float
+    iterations: int
+    status: str
+    ok: bool
+
+    @property
+    def end_time_s(self) -> float:
+        return self.t0_s + self.dt_s * len(self.inputs)
+
+    def input_at(self, t_s: float) -> np.ndarray:
+        """The plan's input at this time (zero-order hold), the last one past the end."""
+        k = int((t_s - self.t0_s) / self.dt_s) if self.dt_s > 0.0 else 0
+        return self.inputs[min(max(k, 0), len(self.inputs) - 1)]
+
+    def ignition_s(self) -> float | None:
+        """When the plan first burns: the first step above LIT_SHARE of its ceiling, the unburnt share of that
+        step taken as a late start. None: it never burns."""
+        w = self.inputs[:, _W]
+        ceiling = float(np.max(w)) if len(w) else 0.0
+        if ceiling <= 0.0:
+            return None
+        lit = np.nonzero(w > LIT_SHARE * ceiling)[0]
+        if not len(lit):
+            return None
+        k = int(lit[0])
+        return self.t0_s + self.dt_s * (k + 1.0 - float(w[k]) / ceiling)
+
+    def velocity_at_height(self, height_m: float) -> float:
+        """The plan's downward speed where its path passes this height above the aim (heights fall along it)."""
+        h = -self.states[:, _P + 2]
+        v = self.states[:, _V + 2]
+        order = np.argsort(h)
+        return float(np.interp(height_m, h[order], v[order]))
+
+
+class PoweredDescentQP:
+    """The QP built once for N steps; `solve` fills in this instant's values and warm-starts."""
+
+    def __init__(self, steps: int, weights: BurnWeights, max_iter: int = 4000) -> None:
+        if steps < 2:
+            raise ValueError(f"the powered descent needs at least 2 steps, got {steps}")
+        self.steps = steps
+        self.weights = weights
+        n = steps
+        self.n_x = N_STATE * (n + 1)
+        self.n_u = N_INPUT * n
+        self.n_z = self.n_x + self.n_u + n + N_END  # states, inputs, one glide slack per node 1..N, the end's
+        self._build(n)
+        self._solver = osqp.OSQP()
+        ref = neutral_reference(n)
+        P0, A0 = self._values(ref)
+        P0, A0 = self._scaled(P0, A0)
+        self._solver.setup(
+            P=self._p.csc(P0),
+            q=np.zeros(self.n_z),
+            A=self._a.csc(A0),
+            l=np.zeros(self._n_rows),
+            u=np.zeros(self._n_rows),
+            verbose=False,
+            warm_starting=True,
+            polishing=False,
+            eps_abs=1e-5,
+            eps_rel=1e-5,
+            max_iter=max_iter,
+        )
+        self.failures = 0
+
+    # --- indices ------------------------------------------------------------------------------------------
+    def _x(self, k: int, i: int) -> int:
+        return N_STATE * k + i
+
+    def _u(self, k: int, i: int) -> int:
+        return self.n_x + N_INPUT * k + i
+
+    def _s(self, k: int) -> int:  # k = 1..N
+        return self.n_x + self.n_u + (k - 1)
+
+    def _e(self, i: int) -> int:
+        return self.n_x + self.n_u + self.steps + i
+
+    def _build(self, n: int) -> None:
+        pr: list[int] = []
+        pc: list[int] = []
+        for k in range(n + 1):
+            for i in range(_A, _A + 2):  # the lean left at the end (zero weight elsewhere)
+                pr.append(self._x(k, i))
+                pc.append(self._x(k, i))
+        for k in range(n):
+            for i in range(N_INPUT):
+                if k > 0:
+                    pr.append(self._u(k - 1, i))
+                    pc.append(self._u(k, i))
+                pr.append(self._u(k, i))
+                pc.append(self._u(k, i))
+        for k in range(1, n + 1):
+            pr.append(self._s(k))
+            pc.append(self._s(k))
+        for i in range(N_END):
+            pr.append(self._e(i))
+            pc.append(self._e(i))
+        self._p = TripletPattern(pr, pc, (self.n_z, self.n_z))
+        self._p_rows, self._p_cols = np.asarray(pr), np.asarray(pc)
+
+        rows: list[int] = []
+        cols: list[int] = []
+        row = 0
+        for i in range(N_STATE):  # x_0 = the estimate
+            rows.append(row + i)
+            cols.append(self._x(0, i))
+        row += N_STATE
+        self._row_dyn = row
+        for k in range(n):
+            for axis in range(2):  # horizontal: (p, v, a) chains, as fsw/landing_planner.py
+                p_, v_, a_ = (self._x(k, off + axis) for off in (_P, _V, _A))
+                u_ = self._u(k, axis)
+                rows += [row + _P + axis] * 5 + [row + _V + axis] * 4 + [row + _A + axis] * 3
+                cols += [p_, v_, a_, u_, self._x(k + 1, _P + axis)]
+                cols += [v_, a_, u_, self._x(k + 1, _V + axis)]
+                cols += [a_, u_, self._x(k + 1, _A + axis)]
+            p_, v_, w_ = self._x(k, _P + 2), self._x(k, _V + 2), self._u(k, _W)
+            rows += [row + _P + 2] * 4 + [row + _V + 2] * 3
+            cols += [p_, v_, w_, self._x(k + 1, _P + 2), v_, w_, self._x(k + 1, _V + 2)]
+            row += N_STATE
+        self._row_thrust = row
+        for k in range(n):
+            rows.append(row)
+            cols.append(self._u(k, _W))
+            row += 1
+        self._row_cone = row
+        for k in range(n):  # |d . u_h| <= t w, as two rows per direction
+            for _ in range(len(_DIRECTIONS)):
+                for _ in range(2):
+                    rows += [row] * 3
+                    cols += [self._u(k, 0), self._u(k, 1), self._u(k, _W)]
+                    row += 1
+        self._row_rate = row
+        for k in range(n):
+            for i in range(2):
+                rows.append(row)
+                cols.append(self._u(k, i))
+                if k > 0:
+                    rows.append(row)
+                    cols.append(self._u(k - 1, i))
+                row += 1
+        self._row_glide = row
+        for k in range(1, n + 1):  # +-d . p_h + cot p_d - s <= r0, and p_d - s <= 0 (not below the aim)
+            for _ in range(len(_DIRECTIONS)):
+                for _ in range(2):
+                    rows += [row] * 4
+                    cols += [self._x(k, _P), self._x(k, _P + 1), self._x(k, _P + 2), self._s(k)]
+                    row += 1
+            rows += [row] * 2
+            cols += [self._x(k, _P + 2), self._s(k)]
+            row += 1
+        self._row_slack = row
+        for k in range(1, n + 1):
+            rows.append(row)
+            cols.append(self._s(k))
+            row += 1
+        self._row_end = row
+        for i in range(N_END):  # x_i - e_i <= aim, x_i + e_i >= aim
+            state = self._x(n, _P + i)  # position then velocity: offsets 0..5
+            for _ in range(2):
+                rows += [row, row]
+                cols += [state, self._e(i)]
+                row += 1
+        self._row_end_slack = row
+        for i in range(N_END):
+            rows.append(row)
+            cols.append(self._e(i))
+            row += 1
+        self._n_rows = row
+        self._a = TripletPattern(rows, cols, (row, self.n_z))
+        self._a_cols = np.asarray(cols)
+        unit = np.ones(self.n_z)
+        for k in range(n + 1):
+            unit[self._x(k, 0) : self._x(k, 0) + 3] = UNIT_POS
+            unit[self._x(k, 3) : self._x(k, 3) + 3] = UNIT_VEL
+        for k in range(1, n + 1):
+            unit[self._s(k)] = UNIT_POS
+        self._unit = unit
+
+    def _scaled(self, P: np.ndarray, A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        u = self._unit
+        return P * u[self._p_rows] * u[self._p_cols], A * u[self._a_cols]
+
+    def _values(self, ref: BurnReference) -> tuple[np.ndarray, np.ndarray]:
+        n, w, dt = self.steps, self.weights, ref.dt_s
+        pv: list[float] = []
+        for k in range(n + 1):
+            lean = 2.0 * w.end_lean if k == n else 0.0
+            pv += [lean, lean]
+        effort = (w.lean_effort * dt, w.lean_effort * dt, w.up_effort * dt)
+        change = (w.lean_change, w.lean_change, w.up_change)
+        for k in range(n):
+            for i in range(N_INPUT):
+                if k > 0:
+                    pv.append(-2.0 * change[i])
+                # Each input sits in two change terms (the first with the last command), the final one in one.
+                terms = 2.0 if k < n - 1 else 1.0
+                pv.append(2.0 * (effort[i] + change[i] * terms))
+        pv += [2.0 * w.glide_slack * 1e-2] * n
+        pv += [2.0 * w.end_miss_sq] * N_END
+
+        av: list[float] = [1.0] * N_STATE
+        self._drive = np.empty((n, 4))  # per step: the horizontal disturbance's gains on (p, v) and the vertical's
+        for k in range(n):
+            ad, bd = lag_chain_step(float(ref.lean_effectiveness[k]), float(ref.damping_h_per_s[k]), ref.lean_lag_s, dt)
+            for _ in range(2):
+                av += [ad[0, 0], ad[0, 1], ad[0, 2], bd[0, 0], -1.0]
+                av += [ad[1, 1], ad[1, 2], bd[1, 0], -1.0]
+                av += [ad[2, 2], bd[2, 0], -1.0]
+            kd = max(float(ref.damping_d_per_s[k]), 0.0)
+            e_d, f_v, f_p = math.exp(-kd * dt), phi(kd, dt), phi_integral(kd, dt)
+            av += [1.0, f_v, -f_p, -1.0, e_d, -f_v, -1.0]
+            self._drive[k] = (bd[0, 1], bd[1, 1], f_p, f_v)
+        av += [1.0] * n
+        for k in range(n):
+            t = float(ref.tilt_tan[k]) * _INSCRIBED
+            for d in _DIRECTIONS:
+                av += [float(d[0]), float(d[1]), -t]  # d . u_h - t w <= 0
+                av += [float(d[0]), float(d[1]), t]  # d . u_h + t w >= 0
+        for k in range(n):
+            for _ in range(2):
+                av.append(1.0)
+                if k > 0:
+                    av.append(-1.0)
+        for _ in range(1, n + 1):
+            for d in _DIRECTIONS:
+                av += [float(d[0]), float(d[1]), ref.glide_cot, -1.0]
+                av += [-float(d[0]), -float(d[1]), ref.glide_cot, -1.0]
+            av += [1.0, -1.0]
+        av += [1.0] * n
+        for _ in range(N_END):
+            av += [1.0, -1.0, 1.0, 1.0]
+        av += [1.0] * N_END
+        return np.asarray(pv), np.asarray(av)
+
+    def _bounds(
+        self, ref: BurnReference, x0: np.ndarray, u_prev: np.ndarray, disturbance: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        n, dt = self.steps, ref.dt_s
+        lo = np.empty(self._n_rows)
+        hi = np.empty(self._n_rows)
+        lo[:N_STATE] = hi[:N_STATE] = x0
+        r = self._row_dyn
+        for k in range(n):
+            g_p, g_v, f_p, f_v = self._drive[k]
+            d = disturbance[k]
+            e = np.zeros(N_STATE)
+            e[_P : _P + 2] = g_p * d[:2]
+            e[_V : _V + 2] = g_v * d[:2]
+            down = ref.gravity_m_s2 + float(d[2])
+            e[_P + 2] = f_p * down
+            e[_V + 2] = f_v * down
+            lo[r : r + N_STATE] = hi[r : r + N_STATE] = -e
+            r += N_STATE
+        lo[r : r + n] = ref.up_min_m_s2
+        hi[r : r + n] = ref.up_max_m_s2
+        r = self._row_cone
+        for _ in range(n):
+            for _ in range(len(_DIRECTIONS)):
+                lo[r], hi[r] = -np.inf, 0.0
+                lo[r + 1], hi[r + 1] = 0.0, np.inf
+                r += 2
+        r = self._row_rate
+        for k in range(n):
+            step = float(ref.lean_rate_m_s3[k]) * dt
+            for i in range(2):
+                centre = float(u_prev[i]) if k == 0 else 0.0
+                lo[r], hi[r] = centre - step, centre + step
+                r += 1
+        r = self._row_glide
+        for _ in range(1, n + 1):
+            for _ in range(2 * len(_DIRECTIONS)):
+                lo[r], hi[r] = -np.inf, ref.glide_floor_m
+                r += 1
+            lo[r], hi[r] = -np.inf, 0.0
+            r += 1
+        lo[r : r + n], hi[r : r + n] = 0.0, np.inf
+        r = self._row_end
+        aim = np.concatenate((np.zeros(3), np.asarray(ref.end_vel_ned_m_s, dtype=float)))
+        for i in range(N_END):
+            lo[r], hi[r] = -np.inf, aim[i]
+            lo[r + 1], hi[r + 1] = aim[i], np.inf
+            r += 2
+        lo[r : r + N_END], hi[r : r + N_END] = 0.0, np.inf
+        return lo, hi
+
+    def solve(
+        self,
+        t_s: float,
+        pos_rel_ned_m: np.ndarray,
+        vel_ned_m_s: np.ndarray,
+        lean_m_s2: np.ndarray,
+        u_prev: np.ndarray,
+        ref: BurnReference,
+        disturbance_m_s2: np.ndarray | None = None,
+    ) -> BurnPlan:
+        """From the state relative to the aim point, the lean the stage has (horizontal specific force) and the
+        input commanded last (u_n, u_e, w). The push the model misses: N x 3, or none."""
+        n = self.steps
+        x0 = np.array([*pos_rel_ned_m[:3], *vel_ned_m_s[:3], *lean_m_s2[:2]], dtype=float)
+        d = np.zeros((n, 3)) if disturbance_m_s2 is None else np.broadcast_to(disturbance_m_s2, (n, 3))
+        finite = all(np.all(np.isfinite(v)) for v in (x0, u_prev, d, ref.up_max_m_s2, ref.tilt_tan))
+        if not finite or not (ref.dt_s > 0.0 and math.isfinite(ref.dt_s)):
+            self.failures += 1
+            return _held(t_s, ref.dt_s, n, u_prev, "non-finite input")
+        P, A = self._values(ref)
+        lo, hi = self._bounds(ref, x0, np.asarray(u_prev, dtype=float), d)
+        w = self.weights
+        q = np.zeros(self.n_z)
+        for i in range(N_INPUT):
+            change = w.up_change if i == _W else w.lean_change
+            q[self._u(0, i)] = -2.0 * change * float(u_prev[i])
+        for k in range(n):
+            q[self._u(k, _W)] = w.fuel * ref.dt_s
+        for k in range(1, n + 1):
+            q[self._s(k)] = w.glide_slack
+        for i in range(N_END):
+            q[self._e(i)] = w.end_miss
+        P, A = self._scaled(P, A)
+        self._solver.update(Px=self._p.data(P), Ax=self._a.data(A), q=q * self._unit, l=lo, u=hi)
+        result = self._solver.solve(raise_error=False)
+        info = result.info
+        if info.status_val not in _SOLVED or result.x is None or not np.all(np.isfinite(result.x)):
+            self.failures += 1
+            return _held(t_s, ref.dt_s, n, u_prev, str(info.status))
+        z = np.asarray(result.x, dtype=float) * self._unit
+        states = z[: self.n_x].reshape(n + 1, N_STATE)
+        inputs = _within_limits(z[self.n_x : self.n_x + self.n_u].reshape(n, N_INPUT), np.asarray(u_prev), ref)
+        return BurnPlan(
+            t0_s=t_s,
+            dt_s=ref.dt_s,
+            inputs=inputs,
+            states=states.copy(),
+            cost=float(info.obj_val),
+            end_miss=float(np.sum(z[self._e(0) : self._e(0) + N_END])),
+            solve_time_s=float(info.run_time),
+            iterations=int(info.iter),
+            status=str(info.status),
+            ok=True,
+        )
+
+
+def _within_limits(inputs: np.ndarray, u_prev: np.ndarray, ref: BurnReference) -> np.ndarray:
+    """ADMM meets the constraints to its tolerance only: the inputs flown are put exactly inside the thrust
+    bounds, the lean's rate and the cone (a few mm/s^2 at most)."""
+    out = inputs.copy()
+    last = np.asarray(u_prev[:2], dtype=float)
+    for k in range(len(out)):
+        w = min(max(float(out[k, _W]), float(ref.up_min_m_s2[k])), float(ref.up_max_m_s2[k]))
+        step = float(ref.lean_rate_m_s3[k]) * ref.dt_s
+        lean = np.clip(out[k, :2], last - step, last + step)
+        reach = float(ref.tilt_tan[k]) * _INSCRIBED * w
+        size = float(np.max(np.abs(_DIRECTIONS @ lean)))
+        if size > reach:
+            lean = lean * (reach / size) if size > 0.0 else lean
+        out[k, :2], out[k, _W] = lean, w
+        last = lean
+    return out
+
+
+def _held(t_s: float, dt_s: float, n: int, u_prev: np.ndarray, status: str) -> BurnPlan:
+    """No plan: hold the input in force (the caller falls back on its feedback law)."""
+    held = np.tile(np.nan_to_num(np.asarray(u_prev, dtype=float)), (n, 1))
+    nan = np.full((n + 1, N_STATE), np.nan)
+    return BurnPlan(t_s, dt_s if dt_s > 0.0 else 1.0, held, nan, math.inf, math.inf, 0.0, 0, status, False)
+
+
+def golden_section(cost: Callable[[float], float], low: float, high: float, tolerance: float) -> tuple[float, float]:
+    """The minimum of a unimodal function on [low, high] to within `tolerance`: (argument, value)."""
+    ratio = (math.sqrt(5.0) - 1.0) / 2.0
+    a, b = low, high
+    c, d = b - ratio * (b - a), a + ratio * (b - a)
+    fc, fd = cost(c), cost(d)
+    while b - a > tolerance:
+        if fc <= fd:
+            b, d, fd = d, c, fc
+            c = b - ratio * (b - a)
+            fc = cost(c)
+        else:
+            a, c, fc = c, d, fd
+            d = a + ratio * (b - a)
+            fd = cost(d)
+    return (c, fc) if fc <= fd else (d, fd)
+
+
+def neutral_reference(n: int, dt_s: float = 1.0) -> BurnReference:
+    """Any well-formed values: the factorisation's pattern is what setup needs."""
+    return BurnReference(
+        dt_s=dt_s,
+        gravity_m_s2=9.8,
+        lean_effectiveness=np.ones(n),
+        damping_h_per_s=np.full(n, 0.05),
+        damping_d_per_s=np.full(n, 0.05),
+        up_min_m_s2=np.zeros(n),
+        up_max_m_s2=np.full(n, 25.0),
+        tilt_tan=np.full(n, 0.25),
+        lean_rate_m_s3=np.full(n, 2.0),
+        lean_lag_s=0.5,
+        glide_cot=0.5,
+        glide_floor_m=3.0,
+        end_vel_ned_m_s=np.zeros(3),
+    )
