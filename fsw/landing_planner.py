@@ -30,7 +30,8 @@ from dataclasses import dataclass
 
 import numpy as np
 import osqp
-import scipy.sparse as sp
+
+from fsw.qp_build import TripletPattern, lag_chain_step
 
 N_STATE = 6  # p_n, p_e, v_n, v_e, a_n, a_e (a: the lean's horizontal specific force the stage has)
 N_INPUT = 2  # the lean commanded, north and east
@@ -87,27 +88,6 @@ class LateralPlan:
         """The plan's input at this time (zero-order hold), the last one past the end."""
         k = int((t_s - self.t0_s) / self.dt_s) if self.dt_s > 0.0 else 0
         return self.accel_m_s2[min(max(k, 0), len(self.accel_m_s2) - 1)]
-
-
-class _Pattern:
-    """A sparse matrix assembled from (row, col, value) triplets in a fixed order; `values` in the same order
-    give the CSC data array OSQP wants, so updates keep the pattern it factorised."""
-
-    def __init__(self, rows: list[int], cols: list[int], shape: tuple[int, int]) -> None:
-        order = np.arange(1, len(rows) + 1, dtype=float)
-        m = sp.csc_matrix((order, (rows, cols)), shape=shape)
-        if m.nnz != len(rows):
-            raise ValueError("duplicate entries in a QP pattern")
-        self.permutation = m.data.astype(np.int64) - 1
-        self.matrix = m
-
-    def csc(self, values: np.ndarray) -> sp.csc_matrix:
-        m = self.matrix.copy()
-        m.data = values[self.permutation]
-        return m
-
-    def data(self, values: np.ndarray) -> np.ndarray:
-        return values[self.permutation]
 
 
 class LateralPlanner:
@@ -169,7 +149,7 @@ class LateralPlanner:
         for k in range(1, n + 1):
             p_rows.append(self._s(k))
             p_cols.append(self._s(k))
-        self._p_pattern = _Pattern(p_rows, p_cols, (self.n_z, self.n_z))
+        self._p_pattern = TripletPattern(p_rows, p_cols, (self.n_z, self.n_z))
 
         rows: list[int] = []
         cols: list[int] = []
@@ -217,7 +197,7 @@ class LateralPlanner:
             cols.append(self._s(k))
             row += 1
         self._n_rows = row
-        self._a_pattern = _Pattern(rows, cols, (row, self.n_z))
+        self._a_pattern = TripletPattern(rows, cols, (row, self.n_z))
 
     def _values_for(self, ref: DescentReference) -> tuple[np.ndarray, np.ndarray]:
         n, w, dt = self.steps, self.weights, ref.dt_s
@@ -243,7 +223,7 @@ class LateralPlanner:
         av += [1.0] * N_STATE
         self._disturbance_gain = np.empty((n, 3))
         for k in range(n):
-            ad, bd = _step(float(ref.lean_effectiveness[k]), float(ref.damping_per_s[k]), ref.lean_lag_s, dt)
+            ad, bd = lag_chain_step(float(ref.lean_effectiveness[k]), float(ref.damping_per_s[k]), ref.lean_lag_s, dt)
             self._disturbance_gain[k] = bd[:, 1]
             for _ in range(2):
                 av += [ad[0, 0], ad[0, 1], ad[0, 2], bd[0, 0], -1.0]
@@ -362,44 +342,6 @@ class LateralPlanner:
             status=str(info.status),
             ok=True,
         )
-
-
-def _phi(rate: float, t: float) -> float:
-    """int_0^t exp(-rate s) ds."""
-    return -math.expm1(-rate * t) / rate if rate * t > 1e-9 else t
-
-
-def _phi_integral(rate: float, t: float) -> float:
-    """int_0^t _phi(rate, s) ds."""
-    return (t - _phi(rate, t)) / rate if rate * t > 1e-6 else 0.5 * t * t
-
-
-def _step(c: float, damping_per_s: float, lag_s: float, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact discretisation of one axis over a step: state (p, v, a), inputs (a_cmd, d) held. Closed form
-    (the chain is triangular): a relaxes to a_cmd at 1/lag, v is driven by c a + d and damped at k."""
-    k, lam, h = max(damping_per_s, 0.0), 1.0 / lag_s, dt_s
-    if abs(k - lam) < 1e-6 * lam:  # the two rates equal: nudge one (the closed form's 0/0)
-        k = lam * (1.0 - 1e-6)
-    e_lam, e_k = math.exp(-lam * h), math.exp(-k * h)
-    phi_k = _phi(k, h)
-    big_phi_k = _phi_integral(k, h)
-    psi = (e_lam - e_k) / (k - lam)  # int_0^h exp(-k (h - s)) exp(-lam s) ds
-    big_psi = (_phi(lam, h) - phi_k) / (k - lam)  # int_0^h psi
-    ad = np.array(
-        [
-            [1.0, phi_k, c * big_psi],
-            [0.0, e_k, c * psi],
-            [0.0, 0.0, e_lam],
-        ]
-    )
-    bd = np.array(
-        [
-            [c * (big_phi_k - big_psi), big_phi_k],
-            [c * (phi_k - psi), phi_k],
-            [1.0 - e_lam, 0.0],
-        ]
-    )
-    return ad, bd
 
 
 def _within_limits(accel: np.ndarray, a_prev: np.ndarray, ref: DescentReference) -> np.ndarray:

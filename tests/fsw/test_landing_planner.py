@@ -17,8 +17,8 @@ from fsw.landing_planner import (
     DescentReference,
     LateralPlanner,
     PlannerWeights,
-    _step,
 )
+from fsw.qp_build import lag_chain_step as _step
 
 WEIGHTS = PlannerWeights(
     accel=1.0,

@@ -1,0 +1,68 @@
+"""Pieces shared by the OSQP problems of the landing burn: a sparse pattern whose values are updated in place,
+and the exact discretisations of a damped, driven axis over a step with its inputs held."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.sparse as sp
+
+
+class TripletPattern:
+    """A sparse matrix assembled from (row, col, value) triplets in a fixed order; `values` in the same order
+    give the CSC data array OSQP wants, so updates keep the pattern it factorised."""
+
+    def __init__(self, rows: list[int], cols: list[int], shape: tuple[int, int]) -> None:
+        order = np.arange(1, len(rows) + 1, dtype=float)
+        m = sp.csc_matrix((order, (rows, cols)), shape=shape)
+        if m.nnz != len(rows):
+            raise ValueError("duplicate entries in a QP pattern")
+        self.permutation = m.data.astype(np.int64) - 1
+        self.matrix = m
+
+    def csc(self, values: np.ndarray) -> sp.csc_matrix:
+        m = self.matrix.copy()
+        m.data = values[self.permutation]
+        return m
+
+    def data(self, values: np.ndarray) -> np.ndarray:
+        return values[self.permutation]
+
+
+def phi(rate: float, t: float) -> float:
+    """int_0^t exp(-rate s) ds."""
+    return -math.expm1(-rate * t) / rate if rate * t > 1e-9 else t
+
+
+def phi_integral(rate: float, t: float) -> float:
+    """int_0^t phi(rate, s) ds."""
+    return (t - phi(rate, t)) / rate if rate * t > 1e-6 else 0.5 * t * t
+
+
+def lag_chain_step(c: float, damping_per_s: float, lag_s: float, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact discretisation of one axis over a step: state (p, v, a), inputs (a_cmd, d) held. Closed form
+    (the chain is triangular): a relaxes to a_cmd at 1/lag, v is driven by c a + d and damped at k."""
+    k, lam, h = max(damping_per_s, 0.0), 1.0 / lag_s, dt_s
+    if abs(k - lam) < 1e-6 * lam:  # the two rates equal: nudge one (the closed form's 0/0)
+        k = lam * (1.0 - 1e-6)
+    e_lam, e_k = math.exp(-lam * h), math.exp(-k * h)
+    phi_k = phi(k, h)
+    big_phi_k = phi_integral(k, h)
+    psi = (e_lam - e_k) / (k - lam)  # int_0^h exp(-k (h - s)) exp(-lam s) ds
+    big_psi = (phi(lam, h) - phi_k) / (k - lam)  # int_0^h psi
+    ad = np.array(
+        [
+            [1.0, phi_k, c * big_psi],
+            [0.0, e_k, c * psi],
+            [0.0, 0.0, e_lam],
+        ]
+    )
+    bd = np.array(
+        [
+            [c * (big_phi_k - big_psi), big_phi_k],
+            [c * (phi_k - psi), phi_k],
+            [1.0 - e_lam, 0.0],
+        ]
+    )
+    return ad, bd
