@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from booster.frames import Vec3, rotation_matrix
+from fsw.burn_guidance import BurnGuidance, lean_now_m_s2
 from fsw.landing_planner import DescentReference, LateralPlan, LateralPlanner, PlannerWeights
 from fsw.params import ParamStore
 from fsw.vehicle_model import LEG_AZIMUTHS_RAD, VehicleModel, air_density_kg_m3
@@ -260,6 +261,11 @@ class Guidance:
         self._lateral_disturbance = np.zeros(2)
         self._lean_accel = np.zeros(2)  # the horizontal thrust specific force commanded last
         self.wind = WindEstimator(params["GDN_WIND_TAU"])
+        self.burn = BurnGuidance(self)  # the 3-D problem's burn (GDN_PDG)
+
+    @property
+    def three_d(self) -> bool:
+        return self.params["GDN_PDG"] >= 0.5
 
     def update_impact(self, nav: NavState, fins_out: bool, steer: bool = True) -> np.ndarray:
         """The coasting impact; with `steer` (the aero descent) also the ignition on the way and the steering
@@ -267,6 +273,9 @@ class Guidance:
         mass, x_cm = nav.mass_kg, nav.x_cm_m
 
         ceiling_m = self.params["SEQ_LAND_MAX_ALT"]
+
+        if steer and self.three_d:
+            self.burn.update_curve(nav)
 
         def margin(p_: np.ndarray, v_: np.ndarray) -> float:
             if -float(p_[2]) > ceiling_m:
@@ -395,6 +404,7 @@ class Guidance:
             self.plan = None
         else:
             self.planner.weights = self._planner_weights()
+        self.burn.params_changed()
         self.wind.tau_s = self.params["GDN_WIND_TAU"]
 
     def final_deceleration_m_s2(self, mass_kg: float) -> float:
@@ -431,6 +441,8 @@ class Guidance:
     def _ignition_margin_m_s(self, feet_height_m: float, v_down_m_s: float, mass_kg: float) -> float:
         """How much faster the fall is than the speed profile at the height it will be at once the engine
         has lit (positive: the burn is due)."""
+        if self.three_d:
+            return self.burn.ignition_margin_m_s(feet_height_m, v_down_m_s, mass_kg)
         v_down = max(v_down_m_s, 0.0)
         height_at_light = feet_height_m - v_down * self.model.ignition_delay_s
         return v_down - self.speed_profile_m_s(height_at_light, mass_kg)
@@ -452,7 +464,7 @@ class Guidance:
         share = min(1.0, max(height_m, 0.0) / p["GDN_TILT_H_M"])
         return math.radians(p["GDN_FINAL_TILT"] + (p["GDN_MAX_TILT"] - p["GDN_FINAL_TILT"]) * share)
 
-    def _vertical_specific_force_m_s2(self, height_m: float, speed_m_s: float, mass_kg: float) -> float:
+    def vertical_specific_force_m_s2(self, height_m: float, speed_m_s: float, mass_kg: float) -> float:
         """What the thrust must give vertically on the profile at this height: gravity plus the profile's
         deceleration, less what the axial drag gives."""
         alt = height_m + self.model.x_cm_m(mass_kg)
@@ -461,7 +473,7 @@ class Guidance:
         drag = 0.5 * self.drag_scale * air_density_kg_m3(alt) * speed_m_s * speed_m_s * cd_area / mass_kg
         return max(g + self.profile_deceleration_m_s2(height_m, mass_kg) - drag, 0.2 * g)
 
-    def _lean_effectiveness(
+    def lean_effectiveness(
         self, alt_m: float, speed_m_s: float, thrust_n: float, planned_thrust_n: float
     ) -> tuple[float, float]:
         """Net horizontal force per unit of the planned thrust's horizontal share, i.e. per radian of lean times
@@ -500,9 +512,9 @@ class Guidance:
         for k in range(n):
             h = 0.5 * float(node_h[k] + node_h[k + 1])
             speed = self.speed_profile_m_s(h, mass)
-            up = self._vertical_specific_force_m_s2(h, speed, m_k)
+            up = self.vertical_specific_force_m_s2(h, speed, m_k)
             acting = 0.0 if (k + 0.5) * dt < unlit_s else up * m_k
-            c[k], damping[k] = self._lean_effectiveness(h + model.x_cm_m(m_k), speed, acting, up * m_k)
+            c[k], damping[k] = self.lean_effectiveness(h + model.x_cm_m(m_k), speed, acting, up * m_k)
             damping[k] /= m_k
             lean_max[k] = math.tan(self.tilt_limit_rad(h)) * up
             lean_rate[k] = axis_rate * up
@@ -525,19 +537,21 @@ class Guidance:
         if nav.feet_height_m() <= self.params["GDN_GATE_H_M"]:
             self.plan = None  # below the gate: the terminal hold
             return None
+        if self.three_d:
+            up = self.vertical_specific_force_m_s2(nav.feet_height_m(), nav.speed_m_s, nav.mass_kg)
+            self.burn.solve(nav, unlit_s, lean_now_m_s2(nav, up), self._lean_accel)
+            return None
         ref, t_go = self.descent_reference(nav, unlit_s)
         if t_go <= PLAN_MIN_TIME_TO_GO_S and self.plan is not None:
             return self.plan  # the last second to the gate flies the plan already made
-        x_axis = np.array(rotation_matrix(nav.q_wxyz))[:, 0]
-        up = self._vertical_specific_force_m_s2(nav.feet_height_m(), nav.speed_m_s, nav.mass_kg)
-        lean_now = up * x_axis[:2] / max(-float(x_axis[2]), 0.5)
+        up = self.vertical_specific_force_m_s2(nav.feet_height_m(), nav.speed_m_s, nav.mass_kg)
         plan = self.planner.solve(
             nav.t_s,
             nav.pos_ned_m[:2] - self.target_ned_m[:2],
             nav.vel_ned_m_s[:2],
-            lean_now,
+            lean_now_m_s2(nav, up),
             self._lean_accel,
-            self._planned_disturbance(nav, ref),
+            self.planned_disturbance(nav, ref.damping_per_s),
             ref,
         )
         self.plan_solves += 1
@@ -548,14 +562,14 @@ class Guidance:
 
     def _damping_per_s(self, nav: NavState) -> float:
         """The crossflow's damping of horizontal speed per unit mass, here and now."""
-        _, damping = self._lean_effectiveness(nav.alt_m, nav.speed_m_s, 0.0, 0.0)
+        _, damping = self.lean_effectiveness(nav.alt_m, nav.speed_m_s, 0.0, 0.0)
         return damping / nav.mass_kg
 
-    def _planned_disturbance(self, nav: NavState, ref: DescentReference) -> np.ndarray:
-        """The push the plan expects at each step: the wind's share follows the crossflow's damping down the
-        profile (it fades as the burn slows), the rest of what the accelerometers miss is held."""
+    def planned_disturbance(self, nav: NavState, damping_per_s: np.ndarray) -> np.ndarray:
+        """The push a plan expects at each step, given the crossflow's damping there: the wind's share follows
+        it down the burn (it fades as the burn slows), the rest of what the accelerometers miss is held."""
         wind = self.wind.wind_ne_m_s
-        return self._lateral_disturbance + np.outer(ref.damping_per_s - self._damping_per_s(nav), wind)
+        return self._lateral_disturbance + np.outer(damping_per_s - self._damping_per_s(nav), wind)
 
     def _observe_lateral_disturbance(
         self, nav: NavState, thrust_now_n: float, thrust_dir_ned: np.ndarray, dt_s: float
@@ -571,7 +585,7 @@ class Guidance:
             return
         x_axis = np.array(rotation_matrix(nav.q_wxyz))[:, 0]
         thrust_accel = thrust_now_n / nav.mass_kg * thrust_dir_ned[:2]
-        _, damping = self._lean_effectiveness(nav.alt_m, nav.speed_m_s, thrust_now_n, thrust_now_n)
+        _, damping = self.lean_effectiveness(nav.alt_m, nav.speed_m_s, thrust_now_n, thrust_now_n)
         lift_per_rad = 0.5 * air_density_kg_m3(nav.alt_m) * nav.speed_m_s**2 * self._lift_area_per_rad_m2
         modelled = thrust_accel - (lift_per_rad * x_axis[:2] + damping * nav.vel_ned_m_s[:2]) / nav.mass_kg
         felt = nav.specific_force_ned_m_s2[:2]
@@ -602,7 +616,10 @@ class Guidance:
             self._observe_lateral_disturbance(nav, thrust_now_n, thrust_dir_ned, dt_s)
             self.observe_wind(nav, dt_s, thrust_now_n / nav.mass_kg * thrust_dir_ned)
         tilt_max = math.tan(self.tilt_limit_rad(h))
-        if h <= p["GDN_GATE_H_M"]:
+        planned = self.burn.command(nav, h) if self.three_d else None
+        if planned is not None:
+            vertical, lean = planned
+        elif h <= p["GDN_GATE_H_M"]:
             lean = self._terminal_hold(nav, vertical, h)
         elif self.plan is not None and self.plan.ok:
             lean = self.plan.accel_at(nav.t_s) / vertical

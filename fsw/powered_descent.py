@@ -13,19 +13,22 @@ its upward one w. Along the burn
 discretised exactly per step with the inputs held. Every constraint is linear:
 
 - thrust magnitude: w_min <= w <= w_max. `w_min` is the throttle floor over the mass (a floor on the upward
-  part is a floor on the magnitude), `w_max` full thrust times the cosine of the cone; 0 while the engine
-  starts. Before ignition the floor is relaxed to 0 (see below).
+  part is a floor on the magnitude), `w_max` full thrust times the cosine of the cone; both 0 while the
+  engine starts.
 - pointing cone: |u_h| <= tan(theta) w, an inscribed octagon; theta shrinks near the deck.
 - glide slope: |p_h| <= cot(gamma) h + r0, an octagon, and h >= 0; soft, one slack per node.
-- the lean's rate (the attitude loop's pace).
-- the end: position and velocity equal to the aim, as an exact (L1) penalty: met to the solver's tolerance
-  where they can be, the least miss where they cannot, so the problem is feasible from any state.
+- the lean's rate (the attitude loop's pace) and the throttle's.
+- the end: position and velocity off the aim carry penalties on slacks, so the problem is feasible from any
+  state. Vertically an exact (L1) one, met to the solver's tolerance where it can be; horizontally quadratic
+  weights shared over the last seconds, as fsw/landing_planner.py (an exact horizontal aim steers hard where
+  the air's share of the lean, and its sign, are least sure).
 
-Ignition from the problem. With the floor relaxed to zero and fuel as the cost, a stage that cannot hover
-burns as late as it can: it coasts, then burns at the ceiling, so the plan's first thrust step is the
-ignition, and the time to go that costs least is the shortest that still stops (G-FOLD's line search,
-`golden_section`). Once lit, the floor holds and the end time is fixed: the horizon shrinks as the burn goes on
-and is never postponed.
+Ignition from the problem. With fuel as the cost, a stage that cannot hover burns as late as it can: it
+coasts, then burns at the ceiling. `braking_curve` is that burn backwards from the aim, so the ignition is
+where the falling stage meets it (searching the QP itself over the time to go, G-FOLD's line search, was
+tried: ADMM is slow and degenerate at the shortest time, where the answer lies). Once lit, the time to go is
+the even burn's (`even_burn`), the one the effort weight prefers, fixed at ignition and re-found only when the
+plan can no longer meet the aim: the horizon shrinks as the burn goes on and is not postponed.
 """
 
 from __future__ import annotations
@@ -47,8 +50,6 @@ _DIRECTIONS = np.array([(math.cos(k * math.pi / 4), math.sin(k * math.pi / 4)) f
 _INSCRIBED = math.cos(math.pi / 8)  # an octagon inside the circle, not around it
 _SOLVED = frozenset({int(osqp.SolverStatus.OSQP_SOLVED)})
 N_END = 6  # the end's position and velocity, one slack each
-UNIT_POS, UNIT_VEL = 100.0, 10.0
-LIT_SHARE = 0.05  # of the ceiling: a step burning less than this is a coasting step
 
 
 @dataclass(frozen=True, slots=True)
@@ -56,12 +57,20 @@ class BurnWeights:
     fuel: float  # per m/s of the thrust's velocity change (linear in w dt)
     up_effort: float  # per (m/s^2)^2 s of w: once lit, an even burn keeps margin on both sides
     up_change: float  # per (m/s^2)^2 of step-to-step change of w
-    lean_effort: float  # per (m/s^2)^2 s of |u_h|
+    lean_effort: float  # per (m/s^2)^2 of |u_h|, per step
     lean_change: float  # per (m/s^2)^2 of step-to-step change of u_h
-    end_miss: float  # per m and per m/s at the end (linear: exact where the aim can be met)
-    end_miss_sq: float  # per m^2 and per (m/s)^2 at the end
-    end_lean: float  # per (m/s^2)^2 of lean left at the end
+    end_linear: tuple[float, ...]  # per m, m/s off the aim at the end (p_n, p_e, p_d, v_n, v_e, v_d): exact if large
+    end_quadratic: tuple[float, ...]  # per m^2, (m/s)^2 off the aim, the same order
+    end_lean: float  # per (m/s^2)^2 of lean left at the end (shared over the settling steps)
+    end_up: float  # per (m/s^2)^2 of the last step's upward force off the aim's: the law after it takes over smoothly
     glide_slack: float  # per m outside the glide cone (linear, and a hundredth of it squared)
+    position: float = 0.0  # per m^2 off the target, horizontally, per node: be over it early
+    settle_s: float = 0.0  # the last seconds that carry the horizontal touchdown weights
+    settle_position: float = 0.0  # per m^2 off the target, shared over those nodes
+    settle_velocity: float = 0.0  # per (m/s)^2 of horizontal speed, shared over those nodes
+    lean_untrusted: float = 0.0  # extra lean effort, times (1 - c / trusted)^2, where the lean acts weakly or backwards
+    trusted: float = 0.0  # lean effectiveness c above which the model is trusted
+    regularise: float = 0.1  # per (m/s)^2 on every speed and lean, a hundredth per m^2 on positions
 
 
 @dataclass(frozen=True, slots=True)
@@ -77,10 +86,12 @@ class BurnReference:
     up_max_m_s2: np.ndarray  # w's ceiling (0 while starting)
     tilt_tan: np.ndarray  # tan of the tilt limit
     lean_rate_m_s3: np.ndarray
+    up_rate_m_s3: np.ndarray  # the throttle's pace (inf where the engine starts: the step it lights)
     lean_lag_s: float
     glide_cot: float
     glide_floor_m: float
     end_vel_ned_m_s: np.ndarray  # the velocity aimed for at the end (the position is the origin)
+    end_up_m_s2: float  # the upward specific force the law after the plan starts from
 
 
 @dataclass(frozen=True, slots=True)
@@ -91,6 +102,7 @@ class BurnPlan:
     states: np.ndarray  # (N+1) x 8
     cost: float
     end_miss: float  # sum of the end's slacks (m and m/s): 0 when the aim is met
+    vertical_miss: float  # the height's and the downward speed's share of it
     solve_time_s: float
     iterations: int
     status: str
@@ -104,19 +116,6 @@ class BurnPlan:
         """The plan's input at this time (zero-order hold), the last one past the end."""
         k = int((t_s - self.t0_s) / self.dt_s) if self.dt_s > 0.0 else 0
         return self.inputs[min(max(k, 0), len(self.inputs) - 1)]
-
-    def ignition_s(self) -> float | None:
-        """When the plan first burns: the first step above LIT_SHARE of its ceiling, the unburnt share of that
-        step taken as a late start. None: it never burns."""
-        w = self.inputs[:, _W]
-        ceiling = float(np.max(w)) if len(w) else 0.0
-        if ceiling <= 0.0:
-            return None
-        lit = np.nonzero(w > LIT_SHARE * ceiling)[0]
-        if not len(lit):
-            return None
-        k = int(lit[0])
-        return self.t0_s + self.dt_s * (k + 1.0 - float(w[k]) / ceiling)
 
     def velocity_at_height(self, height_m: float) -> float:
         """The plan's downward speed where its path passes this height above the aim (heights fall along it)."""
@@ -142,7 +141,6 @@ class PoweredDescentQP:
         self._solver = osqp.OSQP()
         ref = neutral_reference(n)
         P0, A0 = self._values(ref)
-        P0, A0 = self._scaled(P0, A0)
         self._solver.setup(
             P=self._p.csc(P0),
             q=np.zeros(self.n_z),
@@ -152,11 +150,12 @@ class PoweredDescentQP:
             verbose=False,
             warm_starting=True,
             polishing=False,
-            eps_abs=1e-5,
-            eps_rel=1e-5,
+            eps_abs=1e-4,
+            eps_rel=1e-4,
             max_iter=max_iter,
         )
         self.failures = 0
+        self._failed_last = False
 
     # --- indices ------------------------------------------------------------------------------------------
     def _x(self, k: int, i: int) -> int:
@@ -175,7 +174,7 @@ class PoweredDescentQP:
         pr: list[int] = []
         pc: list[int] = []
         for k in range(n + 1):
-            for i in range(_A, _A + 2):  # the lean left at the end (zero weight elsewhere)
+            for i in range(N_STATE):  # a small regulariser everywhere (ADMM's pace), the lean left at the end
                 pr.append(self._x(k, i))
                 pc.append(self._x(k, i))
         for k in range(n):
@@ -192,7 +191,6 @@ class PoweredDescentQP:
             pr.append(self._e(i))
             pc.append(self._e(i))
         self._p = TripletPattern(pr, pc, (self.n_z, self.n_z))
-        self._p_rows, self._p_cols = np.asarray(pr), np.asarray(pc)
 
         rows: list[int] = []
         cols: list[int] = []
@@ -228,7 +226,7 @@ class PoweredDescentQP:
                     row += 1
         self._row_rate = row
         for k in range(n):
-            for i in range(2):
+            for i in range(N_INPUT):  # the lean's and the throttle's pace
                 rows.append(row)
                 cols.append(self._u(k, i))
                 if k > 0:
@@ -264,36 +262,35 @@ class PoweredDescentQP:
             row += 1
         self._n_rows = row
         self._a = TripletPattern(rows, cols, (row, self.n_z))
-        self._a_cols = np.asarray(cols)
-        unit = np.ones(self.n_z)
-        for k in range(n + 1):
-            unit[self._x(k, 0) : self._x(k, 0) + 3] = UNIT_POS
-            unit[self._x(k, 3) : self._x(k, 3) + 3] = UNIT_VEL
-        for k in range(1, n + 1):
-            unit[self._s(k)] = UNIT_POS
-        self._unit = unit
-
-    def _scaled(self, P: np.ndarray, A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        u = self._unit
-        return P * u[self._p_rows] * u[self._p_cols], A * u[self._a_cols]
 
     def _values(self, ref: BurnReference) -> tuple[np.ndarray, np.ndarray]:
         n, w, dt = self.steps, self.weights, ref.dt_s
         pv: list[float] = []
+        reg = 2.0 * w.regularise
+        # The last settle_s seconds carry the horizontal touchdown weights, shared out (settled, not arriving:
+        # as fsw/landing_planner.py); before them a light weight on being off the target.
+        settle_from = n - max(1, math.ceil(w.settle_s / dt)) if dt > 0.0 else n - 1
         for k in range(n + 1):
-            lean = 2.0 * w.end_lean if k == n else 0.0
-            pv += [lean, lean]
-        effort = (w.lean_effort * dt, w.lean_effort * dt, w.up_effort * dt)
+            if k > settle_from:
+                share = 1.0 / (n - settle_from)
+                wp, wv, wa = share * w.settle_position, share * w.settle_velocity, share * w.end_lean
+            else:
+                wp, wv, wa = (w.position if k > 0 else 0.0), 0.0, 0.0
+            p_h, v_h, a_h = 2.0 * wp + reg * 1e-2, 2.0 * wv + reg, 2.0 * wa + reg
+            pv += [p_h, p_h, reg * 1e-2, v_h, v_h, reg, a_h, a_h]
         change = (w.lean_change, w.lean_change, w.up_change)
         for k in range(n):
+            lean = w.lean_effort * self._untrusted(float(ref.lean_effectiveness[k]))  # per step, as the lateral plan
+            effort = (lean, lean, w.up_effort * dt)
             for i in range(N_INPUT):
                 if k > 0:
                     pv.append(-2.0 * change[i])
                 # Each input sits in two change terms (the first with the last command), the final one in one.
                 terms = 2.0 if k < n - 1 else 1.0
-                pv.append(2.0 * (effort[i] + change[i] * terms))
+                end = w.end_up if (k == n - 1 and i == _W) else 0.0
+                pv.append(2.0 * (effort[i] + change[i] * terms + end))
         pv += [2.0 * w.glide_slack * 1e-2] * n
-        pv += [2.0 * w.end_miss_sq] * N_END
+        pv += [2.0 * float(v) for v in w.end_quadratic]
 
         av: list[float] = [1.0] * N_STATE
         self._drive = np.empty((n, 4))  # per step: the horizontal disturbance's gains on (p, v) and the vertical's
@@ -314,7 +311,7 @@ class PoweredDescentQP:
                 av += [float(d[0]), float(d[1]), -t]  # d . u_h - t w <= 0
                 av += [float(d[0]), float(d[1]), t]  # d . u_h + t w >= 0
         for k in range(n):
-            for _ in range(2):
+            for _ in range(N_INPUT):
                 av.append(1.0)
                 if k > 0:
                     av.append(-1.0)
@@ -328,6 +325,13 @@ class PoweredDescentQP:
             av += [1.0, -1.0, 1.0, 1.0]
         av += [1.0] * N_END
         return np.asarray(pv), np.asarray(av)
+
+    def _untrusted(self, c: float) -> float:
+        """Where the air's share of the lean is large its model is least sure, and its sign may be wrong: the
+        plan steers where thrust wins (as fsw/landing_planner.py)."""
+        w = self.weights
+        shortfall = max(0.0, 1.0 - c / w.trusted) if w.trusted > 0.0 else 0.0
+        return 1.0 + w.lean_untrusted * shortfall * shortfall
 
     def _bounds(
         self, ref: BurnReference, x0: np.ndarray, u_prev: np.ndarray, disturbance: np.ndarray
@@ -358,10 +362,10 @@ class PoweredDescentQP:
                 r += 2
         r = self._row_rate
         for k in range(n):
-            step = float(ref.lean_rate_m_s3[k]) * dt
-            for i in range(2):
+            steps = (float(ref.lean_rate_m_s3[k]) * dt,) * 2 + (float(ref.up_rate_m_s3[k]) * dt,)
+            for i in range(N_INPUT):
                 centre = float(u_prev[i]) if k == 0 else 0.0
-                lo[r], hi[r] = centre - step, centre + step
+                lo[r], hi[r] = centre - steps[i], centre + steps[i]
                 r += 1
         r = self._row_glide
         for _ in range(1, n + 1):
@@ -389,9 +393,11 @@ class PoweredDescentQP:
         u_prev: np.ndarray,
         ref: BurnReference,
         disturbance_m_s2: np.ndarray | None = None,
+        guess: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> BurnPlan:
         """From the state relative to the aim point, the lean the stage has (horizontal specific force) and the
-        input commanded last (u_n, u_e, w). The push the model misses: N x 3, or none."""
+        input commanded last (u_n, u_e, w). The push the model misses: N x 3, or none. `guess` ((N+1) x 8 states,
+        N x 3 inputs) starts the solver afresh, as after a failure: ADMM from a failed iterate rarely recovers."""
         n = self.steps
         x0 = np.array([*pos_rel_ned_m[:3], *vel_ned_m_s[:3], *lean_m_s2[:2]], dtype=float)
         d = np.zeros((n, 3)) if disturbance_m_s2 is None else np.broadcast_to(disturbance_m_s2, (n, 3))
@@ -399,8 +405,15 @@ class PoweredDescentQP:
         if not finite or not (ref.dt_s > 0.0 and math.isfinite(ref.dt_s)):
             self.failures += 1
             return _held(t_s, ref.dt_s, n, u_prev, "non-finite input")
+        # The last lean may lie outside this instant's cone (it shrinks, or the engine is still starting): the
+        # rate limit starts from inside it, or the problem would be infeasible.
+        u_prev = np.asarray(u_prev, dtype=float).copy()
+        reach0 = float(ref.tilt_tan[0]) * _INSCRIBED * float(ref.up_max_m_s2[0])
+        size = float(np.max(np.abs(_DIRECTIONS @ u_prev[:2])))
+        if size > reach0:
+            u_prev[:2] *= reach0 / size
         P, A = self._values(ref)
-        lo, hi = self._bounds(ref, x0, np.asarray(u_prev, dtype=float), d)
+        lo, hi = self._bounds(ref, x0, u_prev, d)
         w = self.weights
         q = np.zeros(self.n_z)
         for i in range(N_INPUT):
@@ -408,18 +421,25 @@ class PoweredDescentQP:
             q[self._u(0, i)] = -2.0 * change * float(u_prev[i])
         for k in range(n):
             q[self._u(k, _W)] = w.fuel * ref.dt_s
+        q[self._u(n - 1, _W)] -= 2.0 * w.end_up * ref.end_up_m_s2
         for k in range(1, n + 1):
             q[self._s(k)] = w.glide_slack
         for i in range(N_END):
-            q[self._e(i)] = w.end_miss
-        P, A = self._scaled(P, A)
-        self._solver.update(Px=self._p.data(P), Ax=self._a.data(A), q=q * self._unit, l=lo, u=hi)
+            q[self._e(i)] = float(w.end_linear[i])
+        self._solver.update(Px=self._p.data(P), Ax=self._a.data(A), q=q, l=lo, u=hi)
+        if guess is not None or self._failed_last:
+            z0 = np.zeros(self.n_z)
+            if guess is not None:
+                z0[: self.n_x] = np.asarray(guess[0], dtype=float).ravel()
+                z0[self.n_x : self.n_x + self.n_u] = np.asarray(guess[1], dtype=float).ravel()
+            self._solver.warm_start(x=z0, y=np.zeros(self._n_rows))
         result = self._solver.solve(raise_error=False)
         info = result.info
-        if info.status_val not in _SOLVED or result.x is None or not np.all(np.isfinite(result.x)):
+        self._failed_last = info.status_val not in _SOLVED or result.x is None or not np.all(np.isfinite(result.x))
+        if self._failed_last:
             self.failures += 1
             return _held(t_s, ref.dt_s, n, u_prev, str(info.status))
-        z = np.asarray(result.x, dtype=float) * self._unit
+        z = np.asarray(result.x, dtype=float)
         states = z[: self.n_x].reshape(n + 1, N_STATE)
         inputs = _within_limits(z[self.n_x : self.n_x + self.n_u].reshape(n, N_INPUT), np.asarray(u_prev), ref)
         return BurnPlan(
@@ -429,6 +449,7 @@ class PoweredDescentQP:
             states=states.copy(),
             cost=float(info.obj_val),
             end_miss=float(np.sum(z[self._e(0) : self._e(0) + N_END])),
+            vertical_miss=float(z[self._e(2)] + z[self._e(5)]),
             solve_time_s=float(info.run_time),
             iterations=int(info.iter),
             status=str(info.status),
@@ -441,14 +462,25 @@ def _within_limits(inputs: np.ndarray, u_prev: np.ndarray, ref: BurnReference) -
     bounds, the lean's rate and the cone (a few mm/s^2 at most)."""
     out = inputs.copy()
     last = np.asarray(u_prev[:2], dtype=float)
+    last_up = float(u_prev[_W])
     for k in range(len(out)):
-        w = min(max(float(out[k, _W]), float(ref.up_min_m_s2[k])), float(ref.up_max_m_s2[k]))
-        step = float(ref.lean_rate_m_s3[k]) * ref.dt_s
-        lean = np.clip(out[k, :2], last - step, last + step)
+        up_step = float(ref.up_rate_m_s3[k]) * ref.dt_s
+        w = min(max(float(out[k, _W]), last_up - up_step), last_up + up_step)
+        w = min(max(w, float(ref.up_min_m_s2[k])), float(ref.up_max_m_s2[k]))
+        last_up = w
         reach = float(ref.tilt_tan[k]) * _INSCRIBED * w
-        size = float(np.max(np.abs(_DIRECTIONS @ lean)))
-        if size > reach:
-            lean = lean * (reach / size) if size > 0.0 else lean
+        start = last
+        size = float(np.max(np.abs(_DIRECTIONS @ start)))
+        if size > reach:  # the cone shrank below the last lean (the QP's solution meets both: a tolerance's worth)
+            start = start * (reach / size) if size > 0.0 else start
+        step = float(ref.lean_rate_m_s3[k]) * ref.dt_s
+        move = np.clip(out[k, :2], last - step, last + step) - start
+        share = 1.0  # from the start towards the rate-clipped lean, as far as the cone allows
+        for d in _DIRECTIONS:
+            a, b = float(d @ start), float(d @ move)
+            if b != 0.0 and abs(a + b) > reach:
+                share = min(share, max(0.0, ((reach if b > 0.0 else -reach) - a) / b))
+        lean = start + share * move
         out[k, :2], out[k, _W] = lean, w
         last = lean
     return out
@@ -458,25 +490,7 @@ def _held(t_s: float, dt_s: float, n: int, u_prev: np.ndarray, status: str) -> B
     """No plan: hold the input in force (the caller falls back on its feedback law)."""
     held = np.tile(np.nan_to_num(np.asarray(u_prev, dtype=float)), (n, 1))
     nan = np.full((n + 1, N_STATE), np.nan)
-    return BurnPlan(t_s, dt_s if dt_s > 0.0 else 1.0, held, nan, math.inf, math.inf, 0.0, 0, status, False)
-
-
-def golden_section(cost: Callable[[float], float], low: float, high: float, tolerance: float) -> tuple[float, float]:
-    """The minimum of a unimodal function on [low, high] to within `tolerance`: (argument, value)."""
-    ratio = (math.sqrt(5.0) - 1.0) / 2.0
-    a, b = low, high
-    c, d = b - ratio * (b - a), a + ratio * (b - a)
-    fc, fd = cost(c), cost(d)
-    while b - a > tolerance:
-        if fc <= fd:
-            b, d, fd = d, c, fc
-            c = b - ratio * (b - a)
-            fc = cost(c)
-        else:
-            a, c, fc = c, d, fd
-            d = a + ratio * (b - a)
-            fd = cost(d)
-    return (c, fc) if fc <= fd else (d, fd)
+    return BurnPlan(t_s, dt_s if dt_s > 0.0 else 1.0, held, nan, math.inf, math.inf, math.inf, 0.0, 0, status, False)
 
 
 def neutral_reference(n: int, dt_s: float = 1.0) -> BurnReference:
@@ -491,8 +505,123 @@ def neutral_reference(n: int, dt_s: float = 1.0) -> BurnReference:
         up_max_m_s2=np.full(n, 25.0),
         tilt_tan=np.full(n, 0.25),
         lean_rate_m_s3=np.full(n, 2.0),
+        up_rate_m_s3=np.full(n, 10.0),
         lean_lag_s=0.5,
         glide_cot=0.5,
         glide_floor_m=3.0,
         end_vel_ned_m_s=np.zeros(3),
+        end_up_m_s2=9.8,
     )
+
+
+@dataclass(frozen=True, slots=True)
+class BrakingCurve:
+    """The problem's ceiling burn backwards from the aim: the downward speed at each height above it from which
+    the ceiling stops the stage on the aim, and the time it takes. Heights ascend from 0 (the aim)."""
+
+    height_m: np.ndarray
+    speed_m_s: np.ndarray
+    time_to_aim_s: np.ndarray
+
+    def speed_at(self, height_m: float) -> float:
+        """Between the bands the energy is interpolated (linear in height where drag is slight)."""
+        return math.sqrt(float(np.interp(height_m, self.height_m, self.speed_m_s**2)))
+
+    def time_at(self, height_m: float) -> float:
+        return float(np.interp(height_m, self.height_m, self.time_to_aim_s))
+
+
+def braking_curve(
+    aim_speed_m_s: float,
+    top_m: float,
+    up_m_s2: float,
+    gravity_m_s2: float,
+    drag_per_m: Callable[[float], float],
+    bands: int = 64,
+) -> BrakingCurve:
+    """Burning at the ceiling `up_m_s2` (the upward specific force) with the axial drag `drag_per_m(h) v^2`,
+    the energy per unit mass E = v^2 / 2 obeys dE/dx = g - w - 2 k E per metre descended: linear in E, so
+    each band, its drag taken at the band's middle, is exact. Integrated upwards from the aim. The fuel-
+    optimal burn of a stage that cannot hover is this one (coast, then the ceiling), so a falling stage must
+    light when its speed reaches the curve at the height where its engine will have lit: that is the problem's
+    ignition, not a height or a deceleration chosen by hand."""
+    if not up_m_s2 > gravity_m_s2:
+        raise ValueError(f"the ceiling ({up_m_s2:.2f} m/s^2) must exceed gravity ({gravity_m_s2:.2f}) to stop")
+    heights = np.linspace(0.0, max(top_m, 1.0), bands + 1)
+    energy = np.empty(bands + 1)
+    times = np.empty(bands + 1)
+    energy[0], times[0] = 0.5 * aim_speed_m_s * aim_speed_m_s, 0.0
+    net = up_m_s2 - gravity_m_s2
+    for i in range(bands):
+        span = float(heights[i + 1] - heights[i])
+        k = drag_per_m(0.5 * float(heights[i] + heights[i + 1]))
+        if k * span > 1e-9:
+            steady = -net / (2.0 * k)  # E the band would settle to (negative: the ceiling always brakes)
+            energy[i + 1] = steady + (energy[i] - steady) * math.exp(2.0 * k * span)
+        else:
+            energy[i + 1] = energy[i] + net * span
+        v0, v1 = math.sqrt(2.0 * energy[i]), math.sqrt(2.0 * energy[i + 1])
+        times[i + 1] = times[i] + 2.0 * span / max(v0 + v1, 1e-6)
+    return BrakingCurve(heights, np.sqrt(2.0 * energy), times)
+
+
+@dataclass(frozen=True, slots=True)
+class EvenBurn:
+    up_m_s2: float  # the constant upward specific force that stops on the aim (clipped to the bounds)
+    time_s: float  # how long that burn takes
+    within_bounds: bool
+
+
+def even_burn(
+    height_m: float,
+    v_down_m_s: float,
+    aim_speed_m_s: float,
+    gravity_m_s2: float,
+    drag_per_m: Callable[[float], float],
+    up_bounds_m_s2: tuple[float, float],
+    bands: int = 32,
+    candidates: int = 24,
+) -> EvenBurn:
+    """The constant thrust that takes the stage from this height and downward speed to the aim's speed at the
+    aim, and the time it takes: the burn the vertical channel's effort weight prefers, and so the time to go
+    the 3-D problem is posed over. Its energy in height, as `braking_curve`, for many thrusts at once; the
+    bracket found is searched once more, finer, and the time taken at the thrust found."""
+    edges = np.linspace(max(height_m, 0.0), 0.0, bands + 1)
+    spans = edges[:-1] - edges[1:]
+    drag = np.array([drag_per_m(0.5 * float(edges[i] + edges[i + 1])) for i in range(bands)])
+    e0 = 0.5 * max(v_down_m_s, 0.0) ** 2
+    e_aim = 0.5 * aim_speed_m_s * aim_speed_m_s
+
+    def fly(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Energy over the aim's at the aim, per thrust, and the time. The energy is carried through zero (a
+        smooth, falling function of the thrust to find the root of); the time is only meaningful where it
+        stays positive."""
+        energy = np.full(len(w), e0)
+        time = np.zeros(len(w))
+        for span, k in zip(spans, drag, strict=True):
+            drive = gravity_m_s2 - w
+            if k * span > 1e-9:
+                steady = drive / (2.0 * k)
+                after = steady + (energy - steady) * math.exp(-2.0 * k * span)
+            else:
+                after = energy + drive * span
+            time += 2.0 * span / (np.sqrt(2.0 * np.maximum(energy, 0.0)) + np.sqrt(2.0 * np.maximum(after, 0.0)) + 1e-9)
+            energy = after
+        return energy - e_aim, time
+
+    low, high = up_bounds_m_s2
+    # Out of the bounds the time is the mean speed's (the burn at the bound does not end on the aim).
+    mean_speed_time = 2.0 * max(height_m, 0.0) / max(v_down_m_s + aim_speed_m_s, 1e-3)
+    for _ in range(2):
+        w = np.linspace(low, high, candidates)
+        left, time = fly(w)  # falls as the thrust grows
+        if left[0] <= 0.0:  # even the floor stops it early
+            return EvenBurn(float(w[0]), mean_speed_time, False)
+        if left[-1] > 0.0:  # even the ceiling arrives too fast
+            return EvenBurn(float(w[-1]), mean_speed_time, False)
+        j = int(np.argmax(left <= 0.0))
+        low, high = float(w[j - 1]), float(w[j])
+    share = float(left[j - 1] / (left[j - 1] - left[j]))
+    up = low + share * (high - low)
+    _, time = fly(np.array([up]))
+    return EvenBurn(up, float(time[0]), True)

@@ -88,6 +88,7 @@ class VehicleModel:
         self.gimbal_max_rad = eng.gimbal_max_rad
         self.gimbal_rate_rad_s = eng.gimbal_rate_rad_s
         self.ignition_delay_s = eng.ignition_delay_s
+        self.throttle_rate_per_s = eng.throttle_rate_per_s
         self.x_engine_m = eng.x_m
         fins = v.grid_fins
         self.fin_x_m = fins.x_m

@@ -12,12 +12,13 @@ from groundstation.nav_check import nav_errors
 from tests.conftest import make_mission
 from tests.e2e.inprocess import InProcessRun, fly_inprocess
 
-# Golden flights: seeds that land with the current guidance (10 of 16 land; benchmarks/bench_fsw.py prints
+# Golden flights: seeds that land with the current guidance (12 of 16 land; benchmarks/bench_fsw.py prints
 # the rate over 20). A change that breaks one of them breaks a landing that worked.
 GOLDEN_SEEDS = (2, 4, 6)
-# The phases and the estimator are checked on seed 1, which misses the deck by 38 m (the burn drifts with the
-# wind); on seed 2 the estimator's worst position error is 5.5 m, over the issue's 5 (see the issue note).
+# The phases and the estimator are checked on seed 1.
 ESTIMATOR_SEED = 1
+# The 3-D convex burn (GDN_PDG = 1, fsw/burn_guidance.py) lands 9 of 16; seed 2 within 7 m.
+PDG_SEED = 2
 
 
 def assert_landed(run: InProcessRun) -> None:
@@ -61,7 +62,8 @@ def test_estimator_against_truth(flight: tuple[InProcessRun, Path]) -> None:
 
 
 def test_controlled_touchdown(flight: tuple[InProcessRun, Path]) -> None:
-    """Seed 1 misses the deck; what must hold is a stage upright and slow at the deck, propellant left."""
+    """Whether seed 1 lands is the golden seeds' question; what must hold is a stage upright and slow at the
+    deck, propellant left."""
     td = flight[0].touchdown
     assert td is not None
     assert td.vertical_speed_m_s < 2.0
@@ -73,3 +75,14 @@ def test_controlled_touchdown(flight: tuple[InProcessRun, Path]) -> None:
 @pytest.mark.parametrize("seed", GOLDEN_SEEDS)
 def test_golden_seeds_land(seed: int) -> None:
     assert_landed(fly_inprocess(make_mission("f9_downrange"), seed))
+
+
+def test_the_three_d_burn_lands() -> None:
+    """The landing burn from the 3-D problem: lit where the ceiling's braking curve says, its plan re-solved
+    through the burn (a handful of solves fail at the start and are flown through by the speed profile), and
+    a touchdown within the issue's limits."""
+    run = fly_inprocess(make_mission("f9_downrange", fsw__parameters__GDN_PDG=1.0), PDG_SEED)
+    assert_landed(run)
+    burn = run.executive.fsw.guidance.burn
+    assert burn.end_time_s is not None and burn.solves > 100  # 10 Hz over a burn of about 17 s
+    assert burn.qp.failures < 0.2 * burn.solves

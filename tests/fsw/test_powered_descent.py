@@ -1,0 +1,226 @@
+"""The landing burn's 3-D convex problem (fsw/powered_descent.py): its ignition curve and even burn against the
+closed forms, its plans against the model they are made of, its limits on every solution, and that re-solving
+it as the burn goes on lands a point mass on the aim."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.integrate import solve_ivp
+
+from fsw.powered_descent import (
+    _DIRECTIONS,
+    _INSCRIBED,
+    BurnReference,
+    BurnWeights,
+    PoweredDescentQP,
+    braking_curve,
+    even_burn,
+)
+
+G = 9.8
+STEPS = 20
+LAG_S = 0.5
+FLOOR, FULL = 12.0, 30.0  # m/s^2: a stage that cannot hover (its floor is above gravity)
+WEIGHTS = BurnWeights(
+    fuel=1.0,
+    up_effort=1.0,
+    up_change=0.05,
+    lean_effort=1.0,
+    lean_change=20.0,
+    end_linear=(0.0, 0.0, 1000.0, 0.0, 0.0, 1000.0),
+    end_quadratic=(0.0, 0.0, 1000.0, 0.0, 0.0, 1000.0),
+    end_lean=300.0,
+    end_up=0.0,
+    glide_slack=1000.0,
+    position=0.02,
+    settle_s=2.0,
+    settle_position=3000.0,
+    settle_velocity=3000.0,
+)
+
+
+def reference(t_go_s: float, unlit_s: float = 0.0, tilt_deg: float = 10.0, damping_d: float = 0.0) -> BurnReference:
+    dt = t_go_s / STEPS
+    lit = (np.arange(STEPS) + 0.5) * dt >= unlit_s
+    started = np.array([(k > 0 and (k - 0.5) * dt >= unlit_s) or (k == 0 and unlit_s <= 0.0) for k in range(STEPS)])
+    return BurnReference(
+        dt_s=dt,
+        gravity_m_s2=G,
+        lean_effectiveness=np.ones(STEPS),
+        damping_h_per_s=np.zeros(STEPS),
+        damping_d_per_s=np.full(STEPS, damping_d),
+        up_min_m_s2=np.where(lit, FLOOR, 0.0),
+        up_max_m_s2=np.where(lit, FULL, 0.0),
+        tilt_tan=np.full(STEPS, math.tan(math.radians(tilt_deg))),
+        lean_rate_m_s3=np.full(STEPS, 3.0),
+        up_rate_m_s3=np.where(started, 15.0, np.inf),
+        lean_lag_s=LAG_S,
+        glide_cot=0.5,
+        glide_floor_m=5.0,
+        end_vel_ned_m_s=np.zeros(3),
+        end_up_m_s2=G,
+    )
+
+
+def model(x: np.ndarray, u: np.ndarray, damping_d: float = 0.0) -> np.ndarray:
+    """The continuous model the plan is made of: p' = v, v_h' = a_h, v_d' = g - w - k v_d, a_h' = (u_h - a_h)/tau."""
+    return np.concatenate((x[3:6], [x[6], x[7], G - u[2] - damping_d * x[5]], (u[:2] - x[6:8]) / LAG_S))
+
+
+def rk4(x: np.ndarray, u: np.ndarray, dt: float, damping_d: float = 0.0) -> np.ndarray:
+    k1 = model(x, u, damping_d)
+    k2 = model(x + 0.5 * dt * k1, u, damping_d)
+    k3 = model(x + 0.5 * dt * k2, u, damping_d)
+    k4 = model(x + dt * k3, u, damping_d)
+    return x + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def test_braking_curve_is_the_constant_deceleration_without_drag() -> None:
+    curve = braking_curve(0.0, 1500.0, 25.5, G, lambda h: 0.0)
+    for h in (100.0, 700.0, 1400.0):
+        assert curve.speed_at(h) == pytest.approx(math.sqrt(2.0 * (25.5 - G) * h), rel=1e-9)
+    for h in curve.height_m[1::8]:  # at the bands' edges the time is exact (mean speed of a constant deceleration)
+        assert curve.time_at(float(h)) == pytest.approx(math.sqrt(2.0 * h / (25.5 - G)), rel=1e-9)
+
+
+def test_braking_curve_with_quadratic_drag_matches_the_integrated_fall() -> None:
+    """Backwards from the aim with drag k(h) v^2: integrate the braking stage forward from a point on the
+    curve and it must stop at the aim."""
+    drag = lambda h: 2e-4 * math.exp(-h / 8000.0)  # noqa: E731 (a 1/m drag coefficient thinning with height)
+    curve = braking_curve(0.0, 2000.0, 25.0, G, drag, bands=256)
+    h0 = 1800.0
+
+    def fall(_t: float, y: np.ndarray) -> np.ndarray:
+        h, v = y
+        return np.array([-v, G - 25.0 - drag(h) * v * v])
+
+    stop = lambda _t, y: y[1]  # noqa: E731
+    stop.terminal = True  # type: ignore[attr-defined]
+    out = solve_ivp(fall, (0.0, 60.0), [h0, curve.speed_at(h0)], events=stop, rtol=1e-10, atol=1e-10)
+    assert out.y[0, -1] == pytest.approx(0.0, abs=0.5)  # m: where it stops, against 1800 m fallen
+    assert out.t[-1] == pytest.approx(curve.time_at(h0), rel=2e-3)
+
+
+def test_the_curve_gives_the_fuel_optimal_ignition_of_a_stage_that_cannot_hover() -> None:
+    """Coasting from 1500 m at 150 m/s, the stage must light when its speed meets the curve; the closed form of
+    coast-then-ceiling gives 2.934 s and a touchdown 14.320 s from now."""
+    curve = braking_curve(0.0, 2000.0, 25.5, G, lambda h: 0.0)
+    times = np.linspace(0.0, 6.0, 60001)
+    heights = 1500.0 - 150.0 * times - 0.5 * G * times**2
+    speeds = 150.0 + G * times
+    due = np.array([v - curve.speed_at(h) for h, v in zip(heights, speeds, strict=True)]) >= 0.0
+    t_light = float(times[np.argmax(due)])
+    assert t_light == pytest.approx(2.9344, abs=1e-3)
+    assert t_light + curve.time_at(float(heights[np.argmax(due)])) == pytest.approx(14.3202, abs=5e-3)
+
+
+def test_even_burn_is_the_constant_deceleration_that_meets_the_aim() -> None:
+    burn = even_burn(1000.0, 150.0, 5.0, G, lambda h: 0.0, (10.0, 30.0))
+    assert burn.within_bounds
+    assert burn.up_m_s2 == pytest.approx(G + (150.0**2 - 5.0**2) / 2000.0, rel=1e-9)
+    assert burn.time_s == pytest.approx(2000.0 / 155.0, rel=1e-6)
+    late = even_burn(100.0, 150.0, 0.0, G, lambda h: 0.0, (10.0, 30.0))
+    assert not late.within_bounds and late.up_m_s2 == 30.0  # it needs more than the ceiling: the ceiling
+
+
+def test_a_plan_follows_its_own_model() -> None:
+    """The discretisation is exact: the plan's inputs, held over each step and integrated finely through the
+    continuous model (drag as a damping included), give the plan's states."""
+    qp = PoweredDescentQP(STEPS, WEIGHTS)
+    x = np.array([40.0, -25.0, -900.0, 4.0, -2.0, 120.0, 0.3, -0.2])
+    ref = reference(2.0 * 900.0 / 120.0, damping_d=0.02)  # the even burn's time to go (drag aside)
+    plan = qp.solve(0.0, x[:3], x[3:6], x[6:8], np.array([0.0, 0.0, 20.0]), ref)
+    assert plan.ok, plan.status
+    y = x.copy()
+    for k in range(STEPS):
+        for _ in range(50):
+            y = rk4(y, plan.inputs[k], ref.dt_s / 50, damping_d=0.02)
+        # The flown inputs are put inside the limits after the solve (mm/s^2 at most): cm of drift.
+        assert np.allclose(y, plan.states[k + 1], atol=0.05), (k, y - plan.states[k + 1])
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    north=st.floats(-80.0, 80.0),
+    east=st.floats(-80.0, 80.0),
+    height=st.floats(400.0, 1500.0),
+    v_h=st.tuples(st.floats(-8.0, 8.0), st.floats(-8.0, 8.0)),
+    v_down=st.floats(60.0, 170.0),
+    stretch=st.floats(0.8, 1.25),
+    unlit=st.floats(0.0, 1.5),
+    tilt=st.floats(2.0, 15.0),
+)
+def test_every_solution_keeps_the_limits(
+    north: float,
+    east: float,
+    height: float,
+    v_h: tuple[float, float],
+    v_down: float,
+    stretch: float,
+    unlit: float,
+    tilt: float,
+) -> None:
+    """Whatever the state and a time to go up to a quarter off the even burn's (many of these cannot meet the
+    aim: the end is a penalty, so they still solve), the inputs flown hold the thrust's floor and ceiling, the
+    cone, the lean's and the throttle's rates."""
+    qp = PoweredDescentQP(STEPS, WEIGHTS, max_iter=20000)
+    ref = reference(stretch * (unlit + 2.0 * height / v_down), unlit_s=unlit, tilt_deg=tilt)
+    u_prev = np.array([0.0, 0.0, 20.0])
+    plan = qp.solve(0.0, np.array([north, east, -height]), np.array([*v_h, v_down]), np.zeros(2), u_prev, ref)
+    if not plan.ok:  # flagged, and what it holds is the input in force: the caller's law stands in
+        assert qp.failures == 1 and np.array_equal(plan.inputs[0], u_prev)
+        return
+    last = u_prev.copy()
+    last[:2] = 0.0  # the cone at step 0 may be closed (unlit): the rate starts from inside it
+    for k, u in enumerate(plan.inputs):
+        assert ref.up_min_m_s2[k] - 1e-9 <= u[2] <= ref.up_max_m_s2[k] + 1e-9
+        reach = ref.tilt_tan[k] * _INSCRIBED * u[2]
+        assert np.max(np.abs(_DIRECTIONS @ u[:2])) <= reach + 1e-9
+        if k > 0:
+            # Where the cone shrinks below the last lean by the solver's tolerance, the cone wins: the rate may
+            # be exceeded by that much (1e-4 relative), never more.
+            assert np.all(np.abs(u[:2] - last[:2]) <= ref.lean_rate_m_s3[k] * ref.dt_s + 1e-4)
+            assert abs(u[2] - last[2]) <= ref.up_rate_m_s3[k] * ref.dt_s + 1e-9
+        last = u
+
+
+def test_non_finite_input_is_refused_and_flagged() -> None:
+    qp = PoweredDescentQP(STEPS, WEIGHTS)
+    plan = qp.solve(
+        0.0, np.array([0.0, math.nan, -500.0]), np.array([0.0, 0.0, 80.0]), np.zeros(2), np.zeros(3), reference(8.0)
+    )
+    assert not plan.ok and plan.status == "non-finite input" and qp.failures == 1
+
+
+def test_re_solving_lands_a_point_mass_on_the_aim() -> None:
+    """Plant-free: a stage that cannot hover coasts from 1500 m at 150 m/s, 50 m and 30 m off, drifting 5 m/s;
+    it lights where the curve at 85 % of full thrust says, and the plan, re-solved at 10 Hz with the time to
+    go shrinking, is flown through the lagging lean. It arrives on the aim."""
+    qp = PoweredDescentQP(STEPS, WEIGHTS)
+    ceiling = 0.85 * FULL
+    curve = braking_curve(0.0, 2000.0, ceiling, G, lambda h: 0.0)
+    x = np.array([50.0, -30.0, -1500.0, 5.0, -2.0, 150.0, 0.0, 0.0])
+    dt, t = 0.01, 0.0
+    while x[5] - curve.speed_at(-x[2]) < 0.0:  # the coast, until the burn is due
+        x = rk4(x, np.zeros(3), dt)
+        t += dt
+    end = t + curve.time_at(-x[2])
+    u = np.array([0.0, 0.0, ceiling])
+    plan = None
+    solves = 0
+    while t < end - 1e-9:
+        if (plan is None or solves % 10 == 0) and end - t > 1.0:
+            plan = qp.solve(t, x[:3], x[3:6], x[6:8], u, reference(end - t))
+            assert plan.ok, plan.status
+        solves += 1
+        assert plan is not None
+        u = plan.input_at(t)
+        x = rk4(x, u, dt)
+        t += dt
+    assert np.linalg.norm(x[:3]) < 0.5  # m from the aim, from 1500 m up and 58 m off
+    assert np.linalg.norm(x[3:6]) < 0.5  # m/s, from 150
