@@ -49,6 +49,8 @@ _W = 2  # the upward input's offset in an input
 _DIRECTIONS = np.array([(math.cos(k * math.pi / 4), math.sin(k * math.pi / 4)) for k in range(4)])
 _INSCRIBED = math.cos(math.pi / 8)  # an octagon inside the circle, not around it
 _SOLVED = frozenset({int(osqp.SolverStatus.OSQP_SOLVED)})
+_OUT_OF_ITERATIONS = int(osqp.SolverStatus.OSQP_MAX_ITER_REACHED)
+MAX_ITER = 1500  # per solve (about 12 ms here; fewer and the last seconds, where the steps are short, fail)
 N_END = 6  # the end's position and velocity, one slack each
 
 
@@ -128,7 +130,7 @@ class BurnPlan:
 class PoweredDescentQP:
     """The QP built once for N steps; `solve` fills in this instant's values and warm-starts."""
 
-    def __init__(self, steps: int, weights: BurnWeights, max_iter: int = 4000) -> None:
+    def __init__(self, steps: int, weights: BurnWeights, max_iter: int = MAX_ITER) -> None:
         if steps < 2:
             raise ValueError(f"the powered descent needs at least 2 steps, got {steps}")
         self.steps = steps
@@ -155,7 +157,7 @@ class PoweredDescentQP:
             max_iter=max_iter,
         )
         self.failures = 0
-        self._failed_last = False
+        self._restart = False  # the next solve starts afresh (after an infeasible or non-finite answer)
 
     # --- indices ------------------------------------------------------------------------------------------
     def _x(self, k: int, i: int) -> int:
@@ -427,7 +429,7 @@ class PoweredDescentQP:
         for i in range(N_END):
             q[self._e(i)] = float(w.end_linear[i])
         self._solver.update(Px=self._p.data(P), Ax=self._a.data(A), q=q, l=lo, u=hi)
-        if guess is not None or self._failed_last:
+        if guess is not None or self._restart:
             z0 = np.zeros(self.n_z)
             if guess is not None:
                 z0[: self.n_x] = np.asarray(guess[0], dtype=float).ravel()
@@ -435,8 +437,11 @@ class PoweredDescentQP:
             self._solver.warm_start(x=z0, y=np.zeros(self._n_rows))
         result = self._solver.solve(raise_error=False)
         info = result.info
-        self._failed_last = info.status_val not in _SOLVED or result.x is None or not np.all(np.isfinite(result.x))
-        if self._failed_last:
+        failed = info.status_val not in _SOLVED or result.x is None or not np.all(np.isfinite(result.x))
+        # Out of iterations, the iterate is kept: the next solve, a frame or a tenth of a second on, goes on from
+        # it, so each call is bounded and a hard start converges over a few. Anything else starts afresh.
+        self._restart = failed and info.status_val != _OUT_OF_ITERATIONS
+        if failed:
             self.failures += 1
             return _held(t_s, ref.dt_s, n, u_prev, str(info.status))
         z = np.asarray(result.x, dtype=float)

@@ -131,7 +131,7 @@ def test_even_burn_is_the_constant_deceleration_that_meets_the_aim() -> None:
 def test_a_plan_follows_its_own_model() -> None:
     """The discretisation is exact: the plan's inputs, held over each step and integrated finely through the
     continuous model (drag as a damping included), give the plan's states."""
-    qp = PoweredDescentQP(STEPS, WEIGHTS)
+    qp = PoweredDescentQP(STEPS, WEIGHTS, max_iter=20000)  # a cold start to convergence (the model is the test)
     x = np.array([40.0, -25.0, -900.0, 4.0, -2.0, 120.0, 0.3, -0.2])
     ref = reference(2.0 * 900.0 / 120.0, damping_d=0.02)  # the even burn's time to go (drag aside)
     plan = qp.solve(0.0, x[:3], x[3:6], x[6:8], np.array([0.0, 0.0, 20.0]), ref)
@@ -200,7 +200,8 @@ def test_non_finite_input_is_refused_and_flagged() -> None:
 def test_re_solving_lands_a_point_mass_on_the_aim() -> None:
     """Plant-free: a stage that cannot hover coasts from 1500 m at 150 m/s, 50 m and 30 m off, drifting 5 m/s;
     it lights where the curve at 85 % of full thrust says, and the plan, re-solved at 10 Hz with the time to
-    go shrinking, is flown through the lagging lean. It arrives on the aim."""
+    go shrinking, is flown through the lagging lean. The first solves run out of iterations (MAX_ITER per call)
+    and go on from their iterate; until one converges the ceiling is held. It arrives on the aim."""
     qp = PoweredDescentQP(STEPS, WEIGHTS)
     ceiling = 0.85 * FULL
     curve = braking_curve(0.0, 2000.0, ceiling, G, lambda h: 0.0)
@@ -212,15 +213,16 @@ def test_re_solving_lands_a_point_mass_on_the_aim() -> None:
     end = t + curve.time_at(-x[2])
     u = np.array([0.0, 0.0, ceiling])
     plan = None
-    solves = 0
+    frames = solves = 0
     while t < end - 1e-9:
-        if (plan is None or solves % 10 == 0) and end - t > 1.0:
-            plan = qp.solve(t, x[:3], x[3:6], x[6:8], u, reference(end - t))
-            assert plan.ok, plan.status
-        solves += 1
-        assert plan is not None
-        u = plan.input_at(t)
+        if (plan is None or frames % 10 == 0) and end - t > 1.0:
+            new = qp.solve(t, x[:3], x[3:6], x[6:8], u, reference(end - t))
+            solves += 1
+            plan = new if new.ok else plan
+        frames += 1
+        u = plan.input_at(t) if plan is not None else u
         x = rk4(x, u, dt)
         t += dt
+    assert solves > 100 and qp.failures <= 2  # none at 1500 iterations a solve; 13 at 600, most in the last seconds
     assert np.linalg.norm(x[:3]) < 0.5  # m from the aim, from 1500 m up and 58 m off
     assert np.linalg.norm(x[3:6]) < 0.5  # m/s, from 150
