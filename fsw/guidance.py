@@ -24,7 +24,7 @@ from booster.frames import Vec3, rotation_matrix
 from fsw.burn_guidance import BurnGuidance, lean_now_m_s2
 from fsw.landing_planner import DescentReference, LateralPlan, LateralPlanner, PlannerWeights
 from fsw.params import ParamStore
-from fsw.vehicle_model import LEG_AZIMUTHS_RAD, VehicleModel, air_density_kg_m3
+from fsw.vehicle_model import LEG_AZIMUTHS_RAD, VehicleModel, air_density_array, air_density_kg_m3
 from fsw.wind_estimate import WindEstimator, crossflow_gain_per_s, crossflow_wind
 
 LIFT_JOIN_DEG = 15.0  # the vehicle's lift ramp below eq. 20's range (the plant reads the file the same way)
@@ -39,6 +39,9 @@ DRAG_SCALE_TAU_S = 2.0  # low-pass of the measured drag ratio
 TERMINAL_POINTS = 17  # heights at which the terminal hold integrates its time and reach to touchdown
 TERMINAL_MIN_S = 2.0  # the terminal hold spreads its speed change over no less than this
 STEER_PROBE_M_S2 = 1.0  # sideways push of the steering's sensitivity coasts (the response is near linear)
+# Longer coasts take longer steps: the drag's time constant is 10 s or more all the way down (k rho |v| stays
+# under 0.1 /s), so Heun's method at 2-3 s steps is still well inside its accuracy; it halves the predictor.
+STEER_MAX_STEPS = 40
 
 
 @dataclass(frozen=True, slots=True)
@@ -192,16 +195,16 @@ def steering_response(
     k = 0.5 * drag_scale * cd_area / nav.mass_kg
     p = np.tile(nav.pos_ned_m.astype(float), (3, 1))
     v = np.tile(nav.vel_ned_m_s.astype(float), (3, 1))
-    steps = max(1, math.ceil(horizon_s / dt_s))
+    steps = min(max(1, math.ceil(horizon_s / dt_s)), STEER_MAX_STEPS)
     dt = horizon_s / steps
     probe = STEER_PROBE_M_S2
     push = np.array([[0.0, 0.0, 0.0], [probe, probe, 0.0], [probe, probe, 0.0]])
     ramp_rows = np.array([[0.0], [0.0], [1.0]])
 
     def accel(p_: np.ndarray, v_: np.ndarray, t_s: float) -> np.ndarray:
-        rho = np.array([air_density_kg_m3(-float(z)) for z in p_[:, 2]])
+        rho = air_density_array(-p_[:, 2])
         speed = np.sqrt(np.einsum("ij,ij->i", v_, v_))
-        g = np.array([model.gravity_m_s2(-float(z)) for z in p_[:, 2]])
+        g = model.gravity_array(-p_[:, 2])
         scale = 1.0 + ramp_rows * (t_s / horizon_s - 1.0)  # 1 for the constant push, t/T for the ramp
         a = -(k * rho * speed)[:, None] * v_ + push * scale
         a[:, 2] += g

@@ -11,6 +11,8 @@ import bisect
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from booster.mission import Mission
 
 G0_M_S2 = 9.80665
@@ -45,6 +47,20 @@ def air_density_kg_m3(alt_m: float) -> float:
     x0, x1 = _DENSITY_ALT_M[i], _DENSITY_ALT_M[i + 1]
     share = (alt_m - x0) / (x1 - x0)
     return math.exp(_LOG_DENSITY[i] + (_LOG_DENSITY[i + 1] - _LOG_DENSITY[i]) * share)
+
+
+_DENSITY_ALT_ARRAY = np.array(_DENSITY_ALT_M)
+_LOG_DENSITY_ARRAY = np.array(_LOG_DENSITY)
+
+
+def air_density_array(alt_m: np.ndarray) -> np.ndarray:
+    """`air_density_kg_m3` over an array of altitudes at once (the predictor's coasts side by side)."""
+    alt = np.asarray(alt_m, dtype=float)
+    inside = np.exp(np.interp(alt, _DENSITY_ALT_ARRAY, _LOG_DENSITY_ARRAY))
+    above = _DENSITY_KG_M3[-1] * np.exp(-(alt - _DENSITY_ALT_M[-1]) / _TOP_SCALE_HEIGHT_M)
+    slope = (_LOG_DENSITY[0] - _LOG_DENSITY[1]) / _DENSITY_ALT_M[1]
+    below = np.exp(_LOG_DENSITY[0] + slope * np.minimum(-alt, 500.0))
+    return np.where(alt >= _DENSITY_ALT_M[-1], above, np.where(alt <= 0.0, below, inside))
 
 
 def speed_of_sound_m_s(alt_m: float) -> float:
@@ -114,6 +130,13 @@ class VehicleModel:
         r = self.earth_radius_m
         h = r * alt_m / (r + alt_m)
         return self.g_surface * (r / (r + h)) ** 2
+
+    def gravity_array(self, alt_m: np.ndarray) -> np.ndarray:
+        """`gravity_m_s2` over an array of altitudes."""
+        r = self.earth_radius_m
+        h = r * alt_m / (r + alt_m)
+        result: np.ndarray = self.g_surface * (r / (r + h)) ** 2
+        return result
 
     # --- mass -------------------------------------------------------------------------------------------
     def x_cm_m(self, mass_kg: float) -> float:
