@@ -2,10 +2,10 @@
 
 Run from the repo root:  .venv/bin/python benchmarks/bench_landing.py [--seeds 1,2] [--cases 20]
 
-1. Plant-free: point masses that cannot hover (floor 12, full 30 m/s^2), coasting from random states at
-   900-1800 m and 110-170 m/s, light where the braking curve at 85 % says and are flown on the plan re-solved
-   at 10 Hz (the lean lagging 0.5 s). Printed: OSQP's solve time (run_time) p50/p99/max, iterations, the
-   solves that failed (the caller's law flies those), and the miss at the aim.
+1. Plant-free: point masses that cannot hover (tests/fsw/point_mass.py: floor 12, full 30 m/s^2), coasting
+   from random states at 900-1800 m and 110-170 m/s, light where the braking curve at 85 % says and are flown
+   on the plan re-solved at 10 Hz (the lean lagging 0.5 s). Printed: OSQP's solve time (run_time)
+   p50/p99/max, iterations, the solves that failed (the caller's law flies those), and the miss at the aim.
 2. Flights: `missions/f9_downrange.yaml` in lockstep in-process with GDN_PDG = 1 (the 3-D burn) and 0 (the
    speed profile with the lateral plan), the landing planner's solve times and the touchdown.
 
@@ -23,7 +23,6 @@ if str(REPO_ROOT) not in sys.path:
     sys.path.insert(0, str(REPO_ROOT))
 
 import argparse  # noqa: E402
-import math  # noqa: E402
 import os  # noqa: E402
 import platform  # noqa: E402
 
@@ -31,59 +30,17 @@ import numpy as np  # noqa: E402
 
 from booster.mission import load_mission  # noqa: E402
 from experiments.inprocess import fly_inprocess  # noqa: E402
-from fsw.powered_descent import BurnReference, BurnWeights, PoweredDescentQP, braking_curve  # noqa: E402
+from fsw.powered_descent import BurnReference, PoweredDescentQP, braking_curve  # noqa: E402
+from tests.fsw import point_mass  # noqa: E402
+from tests.fsw.point_mass import FULL, WEIGHTS, G, rk4  # noqa: E402
 
 F9 = REPO_ROOT / "missions" / "f9_downrange.yaml"
 TARGET_P99_MS = 10.0  # issue 5: landing guidance solve p99 under 10 ms at its rate
-G, FLOOR, FULL, CEILING_SHARE, LAG_S, STEPS = 9.8, 12.0, 30.0, 0.85, 0.5, 25
-WEIGHTS = BurnWeights(
-    fuel=1.0,
-    up_effort=1.0,
-    up_change=0.05,
-    lean_effort=1.0,
-    lean_change=20.0,
-    end_linear=(0.0, 0.0, 1000.0, 0.0, 0.0, 1000.0),
-    end_quadratic=(0.0, 0.0, 1000.0, 0.0, 0.0, 1000.0),
-    end_lean=300.0,
-    end_up=0.0,
-    glide_slack=1000.0,
-    position=0.02,
-    settle_s=2.0,
-    settle_position=3000.0,
-    settle_velocity=3000.0,
-)
+CEILING_SHARE, STEPS = 0.85, 25
 
 
 def reference(t_go_s: float) -> BurnReference:
-    n = STEPS
-    return BurnReference(
-        dt_s=t_go_s / n,
-        gravity_m_s2=G,
-        lean_effectiveness=np.ones(n),
-        damping_h_per_s=np.zeros(n),
-        damping_d_per_s=np.zeros(n),
-        up_min_m_s2=np.full(n, FLOOR),
-        up_max_m_s2=np.full(n, FULL),
-        tilt_tan=np.full(n, math.tan(math.radians(10.0))),
-        lean_rate_m_s3=np.full(n, 3.0),
-        up_rate_m_s3=np.full(n, 15.0),
-        lean_lag_s=LAG_S,
-        glide_cot=0.5,
-        glide_floor_m=5.0,
-        end_vel_ned_m_s=np.zeros(3),
-        end_up_m_s2=G,
-    )
-
-
-def step(x: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
-    def f(y: np.ndarray) -> np.ndarray:
-        return np.concatenate((y[3:6], [y[6], y[7], G - u[2]], (u[:2] - y[6:8]) / LAG_S))
-
-    k1 = f(x)
-    k2 = f(x + 0.5 * dt * k1)
-    k3 = f(x + 0.5 * dt * k2)
-    k4 = f(x + dt * k3)
-    return x + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return point_mass.reference(t_go_s, STEPS)
 
 
 def plant_free(cases: int) -> None:
@@ -102,7 +59,7 @@ def plant_free(cases: int) -> None:
         x[5] = rng.uniform(110.0, 170.0)
         dt, t = 0.01, 0.0
         while x[5] - curve.speed_at(-x[2]) < 0.0:
-            x = step(x, np.zeros(3), dt)
+            x = rk4(x, np.zeros(3), dt)
             t += dt
         end = t + curve.time_at(-x[2])
         u = np.array([0.0, 0.0, CEILING_SHARE * FULL])
@@ -120,7 +77,7 @@ def plant_free(cases: int) -> None:
                     failures += 1
             frame += 1
             u = plan.input_at(t) if plan is not None else u
-            x = step(x, u, dt)
+            x = rk4(x, u, dt)
             t += dt
         misses.append(float(np.linalg.norm(x[:3])))
     s = np.array(solve_ms)

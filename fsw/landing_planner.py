@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 import osqp
 
-from fsw.qp_build import TripletPattern, lag_chain_step
+from fsw.qp_build import TripletPattern, lag_chain_step, landing_solver
 
 N_STATE = 6  # p_n, p_e, v_n, v_e, a_n, a_e (a: the lean's horizontal specific force the stage has)
 N_INPUT = 2  # the lean commanded, north and east
@@ -104,21 +104,8 @@ class LateralPlanner:
         self.n_s = n  # one glide slack per step k = 1..N
         self.n_z = self.n_x + self.n_u + self.n_s
         self._build(n)
-        self._solver = osqp.OSQP()
         P0, A0 = self._values_for(_neutral_reference(n))
-        self._solver.setup(
-            P=self._p_pattern.csc(P0),
-            q=np.zeros(self.n_z),
-            A=self._a_pattern.csc(A0),
-            l=np.zeros(self._n_rows),
-            u=np.zeros(self._n_rows),
-            verbose=False,
-            warm_starting=True,
-            polishing=False,
-            eps_abs=1e-4,
-            eps_rel=1e-4,
-            max_iter=max_iter,
-        )
+        self._solver = landing_solver(self._p_pattern.csc(P0), self._a_pattern.csc(A0), max_iter)
         self.failures = 0
 
     # --- indices ----------------------------------------------------------------------------------------

@@ -40,7 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 import osqp
 
-from fsw.qp_build import TripletPattern, lag_chain_step, phi, phi_integral
+from fsw.qp_build import TripletPattern, lag_chain_step, landing_solver, phi, phi_integral
 
 N_STATE = 8
 N_INPUT = 3  # u_n, u_e (the lean commanded, as the thrust's horizontal specific force), w (upward)
@@ -140,22 +140,8 @@ class PoweredDescentQP:
         self.n_u = N_INPUT * n
         self.n_z = self.n_x + self.n_u + n + N_END  # states, inputs, one glide slack per node 1..N, the end's
         self._build(n)
-        self._solver = osqp.OSQP()
-        ref = neutral_reference(n)
-        P0, A0 = self._values(ref)
-        self._solver.setup(
-            P=self._p.csc(P0),
-            q=np.zeros(self.n_z),
-            A=self._a.csc(A0),
-            l=np.zeros(self._n_rows),
-            u=np.zeros(self._n_rows),
-            verbose=False,
-            warm_starting=True,
-            polishing=False,
-            eps_abs=1e-4,
-            eps_rel=1e-4,
-            max_iter=max_iter,
-        )
+        P0, A0 = self._values(neutral_reference(n))
+        self._solver = landing_solver(self._p.csc(P0), self._a.csc(A0), max_iter)
         self.failures = 0
         self._restart = False  # the next solve starts afresh (after an infeasible or non-finite answer)
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import osqp
 import scipy.sparse as sp
 
 
@@ -28,6 +29,27 @@ class TripletPattern:
 
     def data(self, values: np.ndarray) -> np.ndarray:
         return values[self.permutation]
+
+
+def landing_solver(P: sp.csc_matrix, A: sp.csc_matrix, max_iter: int) -> osqp.OSQP:
+    """OSQP set up for the landing plans: warm-started (each solve updates values only), unpolished, to 1e-4:
+    the plan is re-solved ten times a second, and the inputs flown are put inside the limits exactly."""
+    n_rows, n_z = A.shape
+    solver = osqp.OSQP()
+    solver.setup(
+        P=P,
+        q=np.zeros(n_z),
+        A=A,
+        l=np.zeros(n_rows),
+        u=np.zeros(n_rows),
+        verbose=False,
+        warm_starting=True,
+        polishing=False,
+        eps_abs=1e-4,
+        eps_rel=1e-4,
+        max_iter=max_iter,
+    )
+    return solver
 
 
 def phi(rate: float, t: float) -> float:

@@ -16,68 +16,18 @@ from fsw.powered_descent import (
     _DIRECTIONS,
     _INSCRIBED,
     BurnReference,
-    BurnWeights,
     PoweredDescentQP,
     braking_curve,
     even_burn,
 )
+from tests.fsw import point_mass
+from tests.fsw.point_mass import FULL, WEIGHTS, G, rk4
 
-G = 9.8
 STEPS = 20
-LAG_S = 0.5
-FLOOR, FULL = 12.0, 30.0  # m/s^2: a stage that cannot hover (its floor is above gravity)
-WEIGHTS = BurnWeights(
-    fuel=1.0,
-    up_effort=1.0,
-    up_change=0.05,
-    lean_effort=1.0,
-    lean_change=20.0,
-    end_linear=(0.0, 0.0, 1000.0, 0.0, 0.0, 1000.0),
-    end_quadratic=(0.0, 0.0, 1000.0, 0.0, 0.0, 1000.0),
-    end_lean=300.0,
-    end_up=0.0,
-    glide_slack=1000.0,
-    position=0.02,
-    settle_s=2.0,
-    settle_position=3000.0,
-    settle_velocity=3000.0,
-)
 
 
 def reference(t_go_s: float, unlit_s: float = 0.0, tilt_deg: float = 10.0, damping_d: float = 0.0) -> BurnReference:
-    dt = t_go_s / STEPS
-    lit = (np.arange(STEPS) + 0.5) * dt >= unlit_s
-    started = np.array([(k > 0 and (k - 0.5) * dt >= unlit_s) or (k == 0 and unlit_s <= 0.0) for k in range(STEPS)])
-    return BurnReference(
-        dt_s=dt,
-        gravity_m_s2=G,
-        lean_effectiveness=np.ones(STEPS),
-        damping_h_per_s=np.zeros(STEPS),
-        damping_d_per_s=np.full(STEPS, damping_d),
-        up_min_m_s2=np.where(lit, FLOOR, 0.0),
-        up_max_m_s2=np.where(lit, FULL, 0.0),
-        tilt_tan=np.full(STEPS, math.tan(math.radians(tilt_deg))),
-        lean_rate_m_s3=np.full(STEPS, 3.0),
-        up_rate_m_s3=np.where(started, 15.0, np.inf),
-        lean_lag_s=LAG_S,
-        glide_cot=0.5,
-        glide_floor_m=5.0,
-        end_vel_ned_m_s=np.zeros(3),
-        end_up_m_s2=G,
-    )
-
-
-def model(x: np.ndarray, u: np.ndarray, damping_d: float = 0.0) -> np.ndarray:
-    """The continuous model the plan is made of: p' = v, v_h' = a_h, v_d' = g - w - k v_d, a_h' = (u_h - a_h)/tau."""
-    return np.concatenate((x[3:6], [x[6], x[7], G - u[2] - damping_d * x[5]], (u[:2] - x[6:8]) / LAG_S))
-
-
-def rk4(x: np.ndarray, u: np.ndarray, dt: float, damping_d: float = 0.0) -> np.ndarray:
-    k1 = model(x, u, damping_d)
-    k2 = model(x + 0.5 * dt * k1, u, damping_d)
-    k3 = model(x + 0.5 * dt * k2, u, damping_d)
-    k4 = model(x + dt * k3, u, damping_d)
-    return x + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return point_mass.reference(t_go_s, STEPS, unlit_s, tilt_deg, damping_d)
 
 
 def test_braking_curve_is_the_constant_deceleration_without_drag() -> None:
