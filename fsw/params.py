@@ -148,6 +148,7 @@ class ParamError(ValueError):
 class ParamStore:
     def __init__(self, overrides: Mapping[str, float] | None = None) -> None:
         self._values = {name: d.default for name, d in PARAMS.items()}
+        self.version = 0  # counts the changes: who caches what the values imply compares it, not every value
         for name, value in (overrides or {}).items():
             self.set(name, value)
 
@@ -166,7 +167,9 @@ class ParamStore:
             raise ParamError(f"{name} = {value} is not finite")
         if not definition.low <= value <= definition.high:
             raise ParamError(f"{name} = {value} outside [{definition.low}, {definition.high}] {definition.unit}")
-        self._values[name] = float(value)
+        if self._values[name] != float(value):
+            self._values[name] = float(value)
+            self.version += 1
         return self._values[name]
 
     def index(self, name: str) -> int:

@@ -144,3 +144,17 @@ def test_overrides_are_validated(overrides: dict[str, float], pattern: str) -> N
 def test_param_error_is_a_value_error() -> None:
     # Callers (the mission loader, PARAM_SET) catch ValueError.
     assert issubclass(ParamError, ValueError)
+
+
+def test_version_counts_changes_only() -> None:
+    """The executive re-derives the FSW's settings when the version moves: a change moves it, setting the value
+    it already has or a refused value does not."""
+    store = ParamStore()
+    start = store.version
+    store.set("GDN_MAX_TILT", store["GDN_MAX_TILT"])
+    assert store.version == start
+    store.set("GDN_MAX_TILT", 12.0)
+    assert store.version == start + 1
+    with pytest.raises(ParamError):
+        store.set("GDN_MAX_TILT", 99.0)
+    assert store.version == start + 1 and store["GDN_MAX_TILT"] == 12.0
