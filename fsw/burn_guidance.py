@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from booster.frames import rotation_matrix
+from fsw.landing_planner import PLAN_MIN_TIME_TO_GO_S
 from fsw.powered_descent import (
     BrakingCurve,
     BurnPlan,
@@ -34,8 +35,6 @@ from fsw.vehicle_model import air_density_kg_m3
 if TYPE_CHECKING:
     from fsw.guidance import Guidance, NavState
 
-FIN_AXIAL_COEFFICIENT = 0.2  # eq. 28, as fsw/guidance.py: the fins stay out through the burn
-PLAN_MIN_TIME_TO_GO_S = 1.0  # below this the plan is not re-solved (its steps would shrink to nothing)
 CURVE_TOP_MARGIN_M = 500.0  # the braking curve reaches this far above the highest ignition allowed
 VERTICAL_MISS_RETIME = 2.0  # m and m/s the plan misses the aim's height and speed by before it is re-timed
 
@@ -95,7 +94,7 @@ class BurnGuidance:
     def _drag_per_m(self, height_above_aim_m: float, mass_kg: float) -> float:
         """k of the axial drag k v^2 per unit mass, at a height above the aim."""
         model = self.g.model
-        cd_area = model.axial_drag_area_m2 + 4.0 * FIN_AXIAL_COEFFICIENT * model.fin_area_m2
+        cd_area = model.drag_area_m2(fins_out=True)  # the fins stay out through the burn
         alt = height_above_aim_m + self._gate_m() + model.x_cm_m(mass_kg)
         return 0.5 * self.g.drag_scale * cd_area * air_density_kg_m3(alt) / mass_kg
 

@@ -22,7 +22,13 @@ import numpy as np
 
 from booster.frames import Vec3, rotation_matrix
 from fsw.burn_guidance import BurnGuidance, lean_now_m_s2
-from fsw.landing_planner import DescentReference, LateralPlan, LateralPlanner, PlannerWeights
+from fsw.landing_planner import (
+    PLAN_MIN_TIME_TO_GO_S,
+    DescentReference,
+    LateralPlan,
+    LateralPlanner,
+    PlannerWeights,
+)
 from fsw.params import ParamStore
 from fsw.vehicle_model import LEG_AZIMUTHS_RAD, VehicleModel, air_density_array, air_density_kg_m3
 from fsw.wind_estimate import WindEstimator, crossflow_gain_per_s, crossflow_wind
@@ -30,9 +36,7 @@ from fsw.wind_estimate import WindEstimator, crossflow_gain_per_s, crossflow_win
 LIFT_JOIN_DEG = 15.0  # the vehicle's lift ramp below eq. 20's range (the plant reads the file the same way)
 LANDING_THRUST_MARGIN = 0.8  # of one engine's full-thrust deceleration, kept for the feedback
 LATERAL_GAIN_SOFT = 8.0  # m/s^2 per rad: below this net lateral gain the landing burn hardly leans
-FIN_AXIAL_COEFFICIENT = 0.2  # eq. 28: pressure + interference drag of one fin, the skin friction aside
 PLAN_PROFILE_POINTS = 65  # heights at which the time along the speed profile is integrated
-PLAN_MIN_TIME_TO_GO_S = 1.0  # below this the plan is not re-solved (its steps would shrink to nothing)
 DRAG_SCALE_MIN_M_S2 = 0.5  # drag below this is not measured (accelerometer bias and noise would dominate)
 DRAG_SCALE_LIMITS = (0.7, 1.5)  # the measured drag against the model's, as far as it is believed
 DRAG_SCALE_TAU_S = 2.0  # low-pass of the measured drag ratio
@@ -138,7 +142,7 @@ def predict_impact(
     burn lights on the way (the first step where `ignition_margin` turns positive, interpolated): point mass,
     gravity and the axial drag of an engines-first stage in the FSW's exponential atmosphere, scaled by what
     the accelerometers measured. Heun's method; a few hundred steps."""
-    cd_area = model.axial_drag_area_m2 + (4.0 * FIN_AXIAL_COEFFICIENT * model.fin_area_m2 if fins_out else 0.0)
+    cd_area = model.drag_area_m2(fins_out)
     k = 0.5 * drag_scale * cd_area / nav.mass_kg
     p = nav.pos_ned_m.astype(float).copy()
     v = nav.vel_ned_m_s.astype(float).copy()
@@ -191,7 +195,7 @@ def steering_response(
     acceleration and one by a ramping acceleration (the same push on both horizontal axes; each axis's own
     response is read, the cross terms being second order). Drag damps the sideways speed, so the answer is
     not the double integrator's."""
-    cd_area = model.axial_drag_area_m2 + (4.0 * FIN_AXIAL_COEFFICIENT * model.fin_area_m2 if fins_out else 0.0)
+    cd_area = model.drag_area_m2(fins_out)
     k = 0.5 * drag_scale * cd_area / nav.mass_kg
     p = np.tile(nav.pos_ned_m.astype(float), (3, 1))
     v = np.tile(nav.vel_ned_m_s.astype(float), (3, 1))
@@ -457,7 +461,7 @@ class Guidance:
     def drag_n(self, nav: NavState, scaled: bool = True) -> float:
         """Axial drag of the engines-first stage with its fins out, from the FSW's model (times the measured
         scale unless `scaled` is off)."""
-        cd_area = self.model.axial_drag_area_m2 + 4.0 * FIN_AXIAL_COEFFICIENT * self.model.fin_area_m2
+        cd_area = self.model.drag_area_m2(fins_out=True)
         scale = self.drag_scale if scaled else 1.0
         return 0.5 * scale * air_density_kg_m3(nav.alt_m) * nav.speed_m_s**2 * cd_area
 
@@ -472,7 +476,7 @@ class Guidance:
         deceleration, less what the axial drag gives."""
         alt = height_m + self.model.x_cm_m(mass_kg)
         g = self.model.gravity_m_s2(alt)
-        cd_area = self.model.axial_drag_area_m2 + 4.0 * FIN_AXIAL_COEFFICIENT * self.model.fin_area_m2
+        cd_area = self.model.drag_area_m2(fins_out=True)
         drag = 0.5 * self.drag_scale * air_density_kg_m3(alt) * speed_m_s * speed_m_s * cd_area / mass_kg
         return max(g + self.profile_deceleration_m_s2(height_m, mass_kg) - drag, 0.2 * g)
 

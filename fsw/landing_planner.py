@@ -36,6 +36,7 @@ from fsw.qp_build import TripletPattern, lag_chain_step, landing_solver
 N_STATE = 6  # p_n, p_e, v_n, v_e, a_n, a_e (a: the lean's horizontal specific force the stage has)
 N_INPUT = 2  # the lean commanded, north and east
 _P, _V, _A = 0, 2, 4  # offsets of the position, speed and lean pairs in a state
+PLAN_MIN_TIME_TO_GO_S = 1.0  # below this a plan is not re-solved (its steps would shrink to nothing)
 POLYGON_SIDES = 8  # four directions, both signs: inscribed in the circle of the tilt limit
 _DIRECTIONS = np.array([(math.cos(k * math.pi / 4), math.sin(k * math.pi / 4)) for k in range(4)])
 _INSCRIBED = math.cos(math.pi / POLYGON_SIDES)  # the octagon inside the circle, not around it

@@ -16,6 +16,7 @@ import numpy as np
 from booster.mission import Mission
 
 G0_M_S2 = 9.80665
+FIN_AXIAL_COEFFICIENT = 0.2  # eq. 28: pressure + interference drag of one fin, the skin friction aside
 # Density against altitude (m, kg/m^3): the US Standard Atmosphere 1976, tabulated coarsely and interpolated
 # in its logarithm (within 1.6 % of the full model below 86 km). The thesis's exponential (eq. 22) is up to a
 # third too thin at 8-16 km, which moved the predicted impact by a kilometre in the aero descent.
@@ -130,6 +131,10 @@ class VehicleModel:
         r = self.earth_radius_m
         h = r * alt_m / (r + alt_m)
         return self.g_surface * (r / (r + h)) ** 2
+
+    def drag_area_m2(self, fins_out: bool) -> float:
+        """C_D A of the engines-first stage along its axis: the body's, and the four fins' when they are out."""
+        return self.axial_drag_area_m2 + (4.0 * FIN_AXIAL_COEFFICIENT * self.fin_area_m2 if fins_out else 0.0)
 
     def gravity_array(self, alt_m: np.ndarray) -> np.ndarray:
         """`gravity_m_s2` over an array of altitudes."""
