@@ -259,7 +259,7 @@ class Executive:
         self.tasks = (
             Task("read_sensors", 1, 0.1, self._task_read_sensors),
             Task("estimate", 1, 0.8, fsw.task_estimate),
-            Task("predict", 50, 10.0, fsw.task_predict),
+            Task("predict", 1, 1.0, fsw.task_predict),
             Task("plan", 10, 5.0, fsw.task_plan),
             Task("sequence", 1, 0.1, fsw.task_sequence),
             Task("guide", 1, 0.2, fsw.task_guide),

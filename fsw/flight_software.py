@@ -17,7 +17,7 @@ from fsw.allocation import FIN, GAS, GIMBAL, N_U, FlightCondition, PinvAllocator
 from fsw.attitude_mpc import AttitudeMpc, MpcSettings
 from fsw.control import AttitudeController, AttitudeGains, DisturbanceObserver, attitude_gains
 from fsw.estimator import AltitudeReading, Ekf, GpsReading, ImuReading
-from fsw.guidance import Guidance, GuidanceOutput, NavState, along_track
+from fsw.guidance import Guidance, GuidanceOutput, NavState, Sliced, along_track
 from fsw.params import ParamStore
 from fsw.sequencer import (
     MAV_RESULT_ACCEPTED,
@@ -35,6 +35,7 @@ from fsw.vehicle_model import VehicleModel, air_density_kg_m3, speed_of_sound_m_
 
 LANDING_RESERVE_KG = 6000.0  # propellant the entry burn must leave for the landing burn
 LANDED_TO_SAFED_S = 2.0
+PREDICT_PERIOD_S = 0.5  # a new impact prediction this often (each takes about 20 frames, a slice a frame)
 # The MPC does not fly the cold-gas flip, nor any frame with less authority than MPC_MIN_AUTH: with a few
 # 1e-3 rad/s^2, saturated for many seconds, it overshoots and drifts where the PID's rate shaping does not
 # (the flip in tests; after the entry burn, above 50 km, it lost 4 of 16 f9 flights before this limit).
@@ -76,6 +77,8 @@ class FlightSoftware:
         self.mpc: AttitudeMpc | None = None
         self._mpc_moment = np.zeros(3)
         self._mpc_due_frame = 0
+        self._predict_job: Sliced[None] | None = None
+        self._predict_due_frame = 0
         self.mpc_solve_times_s: list[float] = []
         self._mpc_ok = False
         self.model = VehicleModel(mission)
@@ -277,10 +280,21 @@ class FlightSoftware:
             )
 
     def task_predict(self) -> None:
+        """In the entry burn and the aero descent, a new prediction every PREDICT_PERIOD_S, each advanced a slice
+        a frame (a whole one is a few milliseconds; its slices are under one)."""
         nav = self._nav
         mode = self.sequencer.mode
-        if nav is not None and mode in (FlightMode.ENTRY_BURN, FlightMode.AERO_DESCENT):
-            self.guidance.update_impact(nav, fins_out=True, steer=mode == FlightMode.AERO_DESCENT)
+        if nav is None or mode not in (FlightMode.ENTRY_BURN, FlightMode.AERO_DESCENT):
+            self._predict_job = None
+            return
+        if self._predict_job is None and self._cycles >= self._predict_due_frame:
+            self._predict_job = self.guidance.impact_job(nav, fins_out=True, steer=mode == FlightMode.AERO_DESCENT)
+            self._predict_due_frame = self._cycles + max(1, round(PREDICT_PERIOD_S / self.frame_dt_s))
+        if self._predict_job is not None:
+            try:
+                next(self._predict_job)
+            except StopIteration:
+                self._predict_job = None
 
     def task_plan(self) -> None:
         nav = self._nav

@@ -15,8 +15,9 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Generator
 from dataclasses import dataclass
+from typing import TypeVar
 
 import numpy as np
 
@@ -46,6 +47,23 @@ STEER_PROBE_M_S2 = 1.0  # sideways push of the steering's sensitivity coasts (th
 # Longer coasts take longer steps: the drag's time constant is 10 s or more all the way down (k rho |v| stays
 # under 0.1 /s), so Heun's method at 2-3 s steps is still well inside its accuracy; it halves the predictor.
 STEER_MAX_STEPS = 40
+# The predictor is spread over frames (each under a millisecond): Heun steps per frame of the impact coast,
+# and of the three steering coasts side by side.
+IMPACT_SLICE_STEPS = 60
+STEER_SLICE_STEPS = 10
+
+T = TypeVar("T")
+Sliced = Generator[None, None, T]  # a computation that yields between slices and returns its answer
+
+
+def run_to_end(job: Sliced[T]) -> T:
+    """A sliced computation's answer, all slices at once."""
+    while True:
+        try:
+            next(job)
+        except StopIteration as finished:
+            result: T = finished.value
+            return result
 
 
 @dataclass(frozen=True, slots=True)
@@ -138,10 +156,22 @@ def predict_impact(
     drag_scale: float = 1.0,
     ignition_margin: IgnitionMargin | None = None,
 ) -> Prediction:
+    """`impact_coast` at once."""
+    return run_to_end(impact_coast(model, nav, fins_out, dt_s, drag_scale, ignition_margin))
+
+
+def impact_coast(
+    model: VehicleModel,
+    nav: NavState,
+    fins_out: bool,
+    dt_s: float = 0.5,
+    drag_scale: float = 1.0,
+    ignition_margin: IgnitionMargin | None = None,
+) -> Sliced[Prediction]:
     """Where, how fast and in how long a coasting stage meets the deck, and the state at which the landing
     burn lights on the way (the first step where `ignition_margin` turns positive, interpolated): point mass,
     gravity and the axial drag of an engines-first stage in the FSW's exponential atmosphere, scaled by what
-    the accelerometers measured. Heun's method; a few hundred steps."""
+    the accelerometers measured. Heun's method; a few hundred steps, IMPACT_SLICE_STEPS a slice."""
     cd_area = model.drag_area_m2(fins_out)
     k = 0.5 * drag_scale * cd_area / nav.mass_kg
     p = nav.pos_ned_m.astype(float).copy()
@@ -158,6 +188,8 @@ def predict_impact(
         return drag + np.array([0.0, 0.0, model.gravity_m_s2(alt)])
 
     for step in range(4000):
+        if step and step % IMPACT_SLICE_STEPS == 0:
+            yield
         a0 = accel(p, v)
         p1, v1 = p + v * dt_s, v + a0 * dt_s
         a1 = accel(p1, v1)
@@ -191,10 +223,17 @@ class Steering:
 def steering_response(
     model: VehicleModel, nav: NavState, fins_out: bool, horizon_s: float, drag_scale: float = 1.0, dt_s: float = 0.5
 ) -> Steering:
+    """`steering_coasts` at once."""
+    return run_to_end(steering_coasts(model, nav, fins_out, horizon_s, drag_scale, dt_s))
+
+
+def steering_coasts(
+    model: VehicleModel, nav: NavState, fins_out: bool, horizon_s: float, drag_scale: float = 1.0, dt_s: float = 0.5
+) -> Sliced[Steering]:
     """Three coasts side by side, as in `predict_impact`: the free one, one pushed sideways by a constant
     acceleration and one by a ramping acceleration (the same push on both horizontal axes; each axis's own
     response is read, the cross terms being second order). Drag damps the sideways speed, so the answer is
-    not the double integrator's."""
+    not the double integrator's. STEER_SLICE_STEPS a slice."""
     cd_area = model.drag_area_m2(fins_out)
     k = 0.5 * drag_scale * cd_area / nav.mass_kg
     p = np.tile(nav.pos_ned_m.astype(float), (3, 1))
@@ -215,6 +254,8 @@ def steering_response(
         return a
 
     for step in range(steps):
+        if step and step % STEER_SLICE_STEPS == 0:
+            yield
         t = step * dt
         a0 = accel(p, v, t)
         p1, v1 = p + v * dt, v + a0 * dt
@@ -247,7 +288,6 @@ class Guidance:
         self._last_axis: np.ndarray | None = None
         self._burn_tilt = np.zeros(2)
         self._burn_sign = 0.0
-        self._predicted_at_s = 0.0
         self.ignition: Impact | None = None  # predicted state at the landing burn's ignition
         self.steering: Steering | None = None  # the coast to the ignition and its response to a sideways push
         self.drag_scale = 1.0  # measured drag / modelled drag (aero descent)
@@ -275,34 +315,41 @@ class Guidance:
         return self.params["GDN_PDG"] >= 0.5
 
     def update_impact(self, nav: NavState, fins_out: bool, steer: bool = True) -> np.ndarray:
-        """The coasting impact; with `steer` (the aero descent) also the ignition on the way and the steering
-        coasts, which the entry burn does not use (they are two thirds of the predictor's time)."""
+        """`impact_job` at once; the new coasting impact."""
+        run_to_end(self.impact_job(nav, fins_out, steer))
+        assert self.impact_ned_m is not None
+        return self.impact_ned_m
+
+    def impact_job(self, nav: NavState, fins_out: bool, steer: bool = True) -> Sliced[None]:
+        """The coasting impact from `nav`; with `steer` (the aero descent) also the ignition on the way and the
+        steering coasts, which the entry burn does not use (they are two thirds of the predictor's time).
+        Sliced: the executive advances it a slice a frame, and its answers replace the last ones together
+        when it ends, so the steering never mixes two predictions."""
         mass, x_cm = nav.mass_kg, nav.x_cm_m
 
         ceiling_m = self.params["SEQ_LAND_MAX_ALT"]
 
         if steer and self.three_d:
             self.burn.update_curve(nav)
+            yield
 
         def margin(p_: np.ndarray, v_: np.ndarray) -> float:
             if -float(p_[2]) > ceiling_m:
                 return -1.0  # the sequencer never lights the burn up there
             return self._ignition_margin_m_s(-float(p_[2]) - x_cm, float(v_[2]), mass)
 
-        prediction = predict_impact(
+        prediction = yield from impact_coast(
             self.model, nav, fins_out, drag_scale=self.drag_scale, ignition_margin=margin if steer else None
         )
-        impact = prediction.impact
-        self.impact_ned_m = impact.pos_ned_m
+        steering: Steering | None = None
+        if steer:
+            aim = prediction.ignition if prediction.ignition is not None else prediction.impact
+            horizon = max(aim.time_to_go_s, self.params["GDN_AERO_TGO_MIN"])
+            yield
+            steering = yield from steering_coasts(self.model, nav, fins_out, horizon, self.drag_scale)
+        self.impact_ned_m = prediction.impact.pos_ned_m
         self.ignition = prediction.ignition
-        self._predicted_at_s = nav.t_s
-        if not steer:
-            self.steering = None
-            return self.impact_ned_m
-        aim = prediction.ignition if prediction.ignition is not None else impact
-        horizon = max(aim.time_to_go_s, self.params["GDN_AERO_TGO_MIN"])
-        self.steering = steering_response(self.model, nav, fins_out, horizon, self.drag_scale)
-        return self.impact_ned_m
+        self.steering = steering
 
     def observe_wind(self, nav: NavState, dt_s: float, thrust_accel_ned_m_s2: np.ndarray | None = None) -> None:
         """One crossflow sample of the wind (fsw/wind_estimate.py), the thrust's specific force taken out."""

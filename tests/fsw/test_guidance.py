@@ -11,7 +11,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from booster.frames import quat_from_euler_rad
-from fsw.guidance import Guidance, NavState, predict_impact, steering_response
+from fsw.guidance import (
+    IMPACT_SLICE_STEPS,
+    STEER_MAX_STEPS,
+    STEER_SLICE_STEPS,
+    Guidance,
+    NavState,
+    predict_impact,
+    steering_response,
+)
 from fsw.params import ParamStore
 from fsw.vehicle_model import VehicleModel, air_density_kg_m3
 from plant.atmosphere import us76
@@ -72,6 +80,28 @@ def test_ignition_is_found_where_the_margin_turns_positive() -> None:
 def test_no_ignition_when_the_margin_never_turns() -> None:
     prediction = predict_impact(MODEL, nav(1000.0), True, ignition_margin=lambda p, v: -1.0)
     assert prediction.ignition is None
+
+
+def test_the_prediction_sliced_over_frames_is_the_prediction_at_once() -> None:
+    """The executive advances the predictor a slice a frame: the answers it publishes at the end are the ones a
+    single call gives, bit for bit, and none before the end. A 60 s coast of 0.5 s steps is 120 steps: two
+    impact slices; the steering's 40 steps are four more, with one slice between them and the curve."""
+    start = nav(9000.0, (40.0, -5.0, 250.0), pos_ne_m=(-1500.0, 30.0))
+    whole = Guidance(MODEL, ParamStore())
+    whole.update_impact(start, fins_out=True)
+    sliced = Guidance(MODEL, ParamStore())
+    job = sliced.impact_job(start, fins_out=True)
+    slices = 0
+    for _ in job:
+        slices += 1
+        assert sliced.impact_ned_m is None and sliced.steering is None
+    assert whole.impact_ned_m is not None and whole.steering is not None and sliced.steering is not None
+    np.testing.assert_array_equal(sliced.impact_ned_m, whole.impact_ned_m)
+    np.testing.assert_array_equal(sliced.steering.response, whole.steering.response)
+    np.testing.assert_array_equal(sliced.steering.pos_ned_m, whole.steering.pos_ned_m)
+    impact_steps = math.ceil(predict_impact(MODEL, start, True).impact.time_to_go_s / 0.5)
+    expected = math.ceil(impact_steps / IMPACT_SLICE_STEPS) + math.ceil(STEER_MAX_STEPS / STEER_SLICE_STEPS)
+    assert slices + 1 == expected  # the last slice ends the job instead of yielding
 
 
 @settings(max_examples=200, deadline=None)
