@@ -441,7 +441,8 @@ def breakdown(placement: Placement) -> list[tuple[str, float]]:
     parts = [
         ("physics: Plant.advance + observe", part("physics", 0.0)),
         ("truth log row (TruthLog.append)", part("truth", 0.0)),
-        ("encode + pack (HilEncoder, pymavlink)", part("send_frame", 0.0) - part("sendto", 0.0)),
+        # _send_frame logs the truth after sending: its share is the truth row's, not the encoder's.
+        ("encode + pack (HilEncoder, pymavlink)", part("send_frame", 0.0) - part("sendto", 0.0) - part("truth", 0.0)),
         (f"sendto ({tally.calls.get('sendto', 0) / n:.2f} datagrams per frame)", part("sendto", 0.0)),
         ("wait for the answer (select/recv + peer)", waiting),
         ("parse the answer (pymavlink)", part("parse", 0.0)),

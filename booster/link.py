@@ -12,6 +12,7 @@ import os
 import queue
 import select
 import socket
+import time
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -21,6 +22,10 @@ from pymavlink.dialects.v20 import development as mavlink
 
 MavMessage = Any  # pymavlink's generated message classes carry no type information
 MAX_DATAGRAM = 65_535
+# In lockstep each process waits for the other about a millisecond a frame: polling the socket for up to this
+# long before blocking saves the scheduler's wake-up on each of the two hand-overs (6 -> 9x real time over UDP,
+# benchmarks/bench_fsw.py). It costs a core while it spins, so real-time runs block at once.
+LOCKSTEP_SPIN_S = 0.002
 
 
 class Transport(Protocol):
@@ -34,7 +39,10 @@ class Transport(Protocol):
 class UdpTransport:
     """One UDP socket. The peer is given, or learnt from the first datagram received (a server's way)."""
 
-    def __init__(self, bind_host: str, bind_port: int, remote: tuple[str, int] | None = None) -> None:
+    def __init__(
+        self, bind_host: str, bind_port: int, remote: tuple[str, int] | None = None, spin_s: float = 0.0
+    ) -> None:
+        self.spin_s = spin_s  # how long `recv` polls before it blocks (LOCKSTEP_SPIN_S in lockstep)
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 21)
         self._sock.bind((bind_host, bind_port))
@@ -54,6 +62,18 @@ class UdpTransport:
         with contextlib.suppress(ConnectionRefusedError, BlockingIOError):
             self._sock.sendto(data, self.remote)
 
+    def _poll(self, for_s: float) -> tuple[bytes, tuple[str, int]] | None:
+        end = time.perf_counter() + for_s
+        while True:
+            try:
+                data, address = self._sock.recvfrom(MAX_DATAGRAM)
+                return data, address
+            except BlockingIOError:
+                if time.perf_counter() >= end:
+                    return None
+            except ConnectionRefusedError:
+                continue  # ICMP from an earlier send to a closed port
+
     def recv(self, timeout_s: float) -> bytes | None:
         while True:
             try:
@@ -61,11 +81,15 @@ class UdpTransport:
             except BlockingIOError:
                 if timeout_s <= 0.0:
                     return None
-                ready, _, _ = select.select([self._sock], [], [], timeout_s)
-                if not ready:
-                    return None
-                timeout_s = 0.0
-                continue
+                spin_s = min(self.spin_s, timeout_s)
+                polled = self._poll(spin_s) if spin_s > 0.0 else None
+                if polled is None:
+                    ready, _, _ = select.select([self._sock], [], [], timeout_s - spin_s)
+                    if not ready:
+                        return None
+                    timeout_s = 0.0
+                    continue
+                data, address = polled
             except ConnectionRefusedError:
                 continue  # ICMP from an earlier send to a closed port
             if self.remote is None:

@@ -26,7 +26,7 @@ import numpy as np
 
 from booster import protocol as p
 from booster.frames import geodetic_to_ned, ned_to_geodetic
-from booster.link import MavEndpoint, MavMessage, UdpTransport, mavlink
+from booster.link import LOCKSTEP_SPIN_S, MavEndpoint, MavMessage, UdpTransport, mavlink
 from booster.mission import Mission
 from booster.protocol import FlightMode
 from fsw.flight_software import FlightSoftware
@@ -607,7 +607,10 @@ def serve(
     logging.basicConfig(level=logging.INFO, format="%(asctime)s fsw %(levelname)s %(message)s", stream=sys.stderr)
     params = ParamStore(mission.fsw.parameters)
     fsw = build_flight_software(mission, params)
-    plant = MavEndpoint(UdpTransport(p.LOCALHOST, 0, remote=plant_address), p.SYSID_VEHICLE, p.COMPID_AUTOPILOT)
+    spin_s = 0.0 if realtime else LOCKSTEP_SPIN_S
+    plant = MavEndpoint(
+        UdpTransport(p.LOCALHOST, 0, remote=plant_address, spin_s=spin_s), p.SYSID_VEHICLE, p.COMPID_AUTOPILOT
+    )
     ground = MavEndpoint(UdpTransport(p.LOCALHOST, 0, remote=gcs_address), p.SYSID_VEHICLE, p.COMPID_AUTOPILOT)
     executive = Executive(fsw, plant, ground, realtime=realtime, speed=speed)
     log.info(

@@ -100,9 +100,9 @@ class HilEncoder:
             _clamp_int(fz * to_mg, -_INT16, _INT16),
         )  # fmt: skip
 
-    def frame_messages(self, out: FrameOutput) -> list[MavMessage]:
-        """Everything the FSW gets for one frame: GPS and radar first, so HIL_SENSOR (which triggers the
-        FSW's cycle) closes the frame's sensor data; the truth last, for logging."""
+    def sensor_messages(self, out: FrameOutput) -> list[MavMessage]:
+        """What the FSW's cycle needs for one frame: GPS and radar first, so HIL_SENSOR (which triggers the
+        cycle) closes the frame's sensor data."""
         messages = []
         gps = self.gps_input(out.sensors)
         if gps is not None:
@@ -111,8 +111,11 @@ class HilEncoder:
         if radar is not None:
             messages.append(radar)
         messages.append(self.hil_sensor(out.truth.time_usec, out.sensors.imu, out.sensors))
-        messages.append(self.hil_state_quaternion(out.truth))
         return messages
+
+    def frame_messages(self, out: FrameOutput) -> list[MavMessage]:
+        """Everything the FSW gets for one frame: the sensor messages, then the truth, for logging."""
+        return [*self.sensor_messages(out), self.hil_state_quaternion(out.truth)]
 
 
 def statustext(text: str, severity: int = 5) -> MavMessage:

@@ -18,7 +18,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from booster import protocol as p
-from booster.link import MavEndpoint, MavMessage, Transport, UdpTransport
+from booster.link import LOCKSTEP_SPIN_S, MavEndpoint, MavMessage, Transport, UdpTransport
 from booster.mission import Mission
 from plant.actuators import ActuatorCommand
 from plant.hil_codec import HilEncoder, statustext
@@ -119,10 +119,14 @@ class HilServer:
 
     # --- the loops ----------------------------------------------------------------------------------------
     def _send_frame(self, out: FrameOutput) -> list[bytes]:
-        packets = [self.endpoint.pack(m) for m in self._encoder.frame_messages(out)]
-        for packet in packets:
-            self.endpoint.send_bytes(packet)
-        return packets
+        """The frame's sensor messages in one datagram, then its truth in another, logged here too: the FSW's
+        cycle starts on the first while the plant encodes, sends and logs the second (one datagram instead
+        of four, and the truth off the lockstep's critical path). Returns what a resend repeats."""
+        sensors = b"".join(self.endpoint.pack(m) for m in self._encoder.sensor_messages(out))
+        self.endpoint.send_bytes(sensors)
+        self.endpoint.send_bytes(self.endpoint.pack(self._encoder.hil_state_quaternion(out.truth)))
+        self.truth.append(out.truth)
+        return [sensors]
 
     def _silent(self) -> bool:
         return self.clock() - self._last_heard > self.timing.silent_s
@@ -171,7 +175,6 @@ class HilServer:
             frame_period_s = self.plant.frame_dt_s / self.speed
             deadline = self.clock() + frame_period_s
             while True:
-                self.truth.append(out.truth)
                 self.stats.hil_frames += 1
                 if out.touchdown is not None or out.timed_out:
                     self._send_frame(out)  # the FSW sees the last frame, then hears how it ended
@@ -231,7 +234,7 @@ def serve(
     """Run the HIL server until touchdown, time limit or a lost FSW; 0 when landed, 1 otherwise."""
     logging.basicConfig(level=logging.INFO, format="%(asctime)s plant %(levelname)s %(message)s", stream=sys.stderr)
     if transport is None:
-        udp = UdpTransport(host, port)
+        udp = UdpTransport(host, port, spin_s=0.0 if realtime else LOCKSTEP_SPIN_S)
         print(f"port {udp.local_port}", flush=True)  # first line on stdout, for launchers using --port 0
         transport = udp
     endpoint = MavEndpoint(transport, p.SYSID_PLANT, p.COMPID_PLANT)
