@@ -5,6 +5,7 @@ and the thesis's pitch. Pure functions on plain floats so the plant's and the FS
 from __future__ import annotations
 
 import math
+from typing import Protocol
 
 from booster.mission import GeoReference
 
@@ -24,6 +25,22 @@ def quat_multiply(a: Quat, b: Quat) -> Quat:
         aw * by - ax * bz + ay * bw + az * bx,
         aw * bz + ax * by - ay * bx + az * bw,
     )
+
+
+class Indexable(Protocol):
+    """Three floats by index: a tuple, a list or a numpy vector."""
+
+    def __getitem__(self, index: int, /) -> float: ...
+
+
+def quat_from_rotation_vector(rotation: Indexable) -> Quat:
+    """The rotation by |v| radians about v, as a quaternion (scalar first); first order below 1e-12 rad."""
+    x, y, z = float(rotation[0]), float(rotation[1]), float(rotation[2])
+    angle = math.sqrt(x * x + y * y + z * z)
+    if angle < 1e-12:
+        return (1.0, 0.5 * x, 0.5 * y, 0.5 * z)
+    s = math.sin(0.5 * angle) / angle
+    return (math.cos(0.5 * angle), s * x, s * y, s * z)
 
 
 def quat_from_euler_rad(roll: float, pitch: float, yaw: float) -> Quat:

@@ -291,6 +291,8 @@ class Dispersions(_Model):
     initial_vel_m_s: NonNegFloat = 0.0
     initial_mass_kg: NonNegFloat = 0.0
     wind_speed_m_s: NonNegFloat = 0.0
+    # Per body axis, how far the attitude is from the one the upper stage hands over (its INS's error).
+    initial_attitude_deg: NonNegFloat = 0.0
 
 
 class Simulation(_Model):

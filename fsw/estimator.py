@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from booster.frames import Quat, Vec3, quat_multiply, rotation_matrix
+from booster.frames import Quat, Vec3, quat_from_rotation_vector, quat_multiply, rotation_matrix
 from booster.mission import Sensors
 from fsw.vehicle_model import VehicleModel
 
@@ -83,14 +83,6 @@ def _skew(v: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
-def _quat_exp(rotation: np.ndarray) -> Quat:
-    angle = float(np.linalg.norm(rotation))
-    if angle < 1e-12:
-        return (1.0, 0.5 * rotation[0], 0.5 * rotation[1], 0.5 * rotation[2])
-    s = math.sin(0.5 * angle) / angle
-    return (math.cos(0.5 * angle), s * rotation[0], s * rotation[1], s * rotation[2])
-
-
 def _normalised(q: Quat) -> Quat:
     n = math.sqrt(sum(c * c for c in q))
     return (q[0] / n, q[1] / n, q[2] / n, q[3] / n)
@@ -129,7 +121,7 @@ class Ekf:
         self.t_s = 0.0
         self.initialised = False
         self.stats = InnovationStats()
-        self._history: deque[tuple[float, np.ndarray, np.ndarray]] = deque()
+        self._history: deque[tuple[float, np.ndarray, np.ndarray, Quat]] = deque()  # t, p, v, q
         self._history_len = max(2, round(HISTORY_S / dt))
         self._gps_rejected_since: float | None = None
         self._last_gps_accept_s: float | None = None
@@ -167,7 +159,7 @@ class Ekf:
         acc_ned = R @ a_b + np.array([0.0, 0.0, g])
         self.p = self.p + self.v * dt + 0.5 * acc_ned * dt * dt
         self.v = self.v + acc_ned * dt
-        self.q = _normalised(quat_multiply(self.q, _quat_exp(w_b * dt)))
+        self.q = _normalised(quat_multiply(self.q, quat_from_rotation_vector(w_b * dt)))
         F = np.eye(N_ERR)
         F[DP, DV] = np.eye(3) * dt
         F[DV, DTH] = -R @ _skew(a_b) * dt
@@ -175,11 +167,15 @@ class Ekf:
         F[DTH, DTH] = np.eye(3) - _skew(w_b) * dt
         F[DTH, DBG] = -np.eye(3) * dt
         P = F @ self.P @ F.T + self._q_diag
+        # A sample per frame misses how the specific force moved within the frame: about half the change
+        # since the last sample, per axis (an engine lighting is tens of m/s^2 in a few frames).
+        missed = 0.5 * (a_b - self.specific_force_b) * dt
+        P[DV, DV] += R @ np.diag(missed * missed) @ R.T
         self.P = 0.5 * (P + P.T)  # round-off must not make it asymmetric
         self.omega_b = w_b
         self.specific_force_b = a_b
         self.t_s = imu.t_s
-        self._history.append((imu.t_s, self.p.copy(), self.v.copy()))
+        self._history.append((imu.t_s, self.p.copy(), self.v.copy(), self.q))
         while len(self._history) > self._history_len:
             self._history.popleft()
         return True
@@ -190,6 +186,14 @@ class Ekf:
             return self.p, self.v
         best = min(self._history, key=lambda item: abs(item[0] - t_s))
         return best[1], best[2]
+
+    def attitude_at(self, t_s: float) -> Quat:
+        """The attitude estimate at an earlier time of validity (nearest stored sample): a delayed radar range
+        is turned into height with the tilt it was measured at (0.3 deg of lean in its 50 ms is 0.45 m at
+        500 m)."""
+        if not self._history or t_s >= self._history[-1][0]:
+            return self.q
+        return min(self._history, key=lambda item: abs(item[0] - t_s))[3]
 
     # --- correction -----------------------------------------------------------------------------------
     def _update(self, kind: str, nu: np.ndarray, H: np.ndarray, R: np.ndarray) -> tuple[bool, float]:
@@ -208,10 +212,10 @@ class Ekf:
         self.v = self.v + dx[DV]
         # The stored past estimates take the same correction, or a delayed measurement would keep seeing
         # errors that have already been fixed.
-        for _, p_then, v_then in self._history:
+        for _, p_then, v_then, _ in self._history:
             p_then += dx[DP]
             v_then += dx[DV]
-        self.q = _normalised(quat_multiply(self.q, _quat_exp(dx[DTH])))
+        self.q = _normalised(quat_multiply(self.q, quat_from_rotation_vector(dx[DTH])))
         self.ba = self.ba + dx[DBA]
         self.bg = self.bg + dx[DBG]
         self.stats.accepted[kind] += 1

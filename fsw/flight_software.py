@@ -165,15 +165,16 @@ class FlightSoftware:
         self._gps.append(gps)
 
     def on_radar(self, t_s: float, range_m: float, noise_m: float) -> None:
-        tilt = self._tilt_rad()
+        tilt = self._tilt_rad(t_s)
         if tilt is not None and math.isfinite(range_m):
             self._alts.append(("radar", AltitudeReading(t_s, range_m * math.cos(tilt), max(noise_m, 0.05))))
             self._last_radar_t_s = t_s
 
-    def _tilt_rad(self) -> float | None:
+    def _tilt_rad(self, t_s: float) -> float | None:
+        """The body axis's angle from the vertical at `t_s` (a sensor's time of validity)."""
         if not self.ekf.initialised:
             return None
-        bd = rotation_matrix(self.ekf.q)[2][0]
+        bd = rotation_matrix(self.ekf.attitude_at(t_s))[2][0]
         return math.acos(max(-1.0, min(1.0, -bd)))
 
     @property
@@ -238,7 +239,7 @@ class FlightSoftware:
                     self._handover_q,
                     (fix.sigma_h_m / root_n, fix.sigma_h_m / root_n, fix.sigma_v_m / root_n),
                     fix.sigma_vel_m_s / root_n,
-                    math.radians(1.0),
+                    math.radians(self.params["EKF_HO_ATT_DEG"]),
                 )
                 vn, ve = self._handover_vel_m_s[0], self._handover_vel_m_s[1]
                 self.plane_heading_rad = math.atan2(ve, vn) if math.hypot(vn, ve) > 1.0 else 0.0

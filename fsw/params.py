@@ -86,6 +86,7 @@ _DEFS: Final = (
     ParamDef("GDN_BLEND_H_M", 150.0, 10.0, 2000.0, "m", "height over which the deceleration eases to the final one"),
     # --- attitude control (PID) ----------------------------------------------------------------------
     ParamDef("EKF_READY_POS_M", 1.0, 0.1, 100.0, "m", "arming waits until the handover's position sigma is below"),
+    ParamDef("EKF_HO_ATT_DEG", 0.1, 0.01, 10.0, "deg", "1-sigma per axis of the attitude the upper stage hands over"),
     ParamDef("ATT_KP", 1.2, 0.0, 20.0, "1/s", "pointing error to body-rate command"),
     ParamDef("ATT_RATE_MAX", 8.0, 0.1, 60.0, "deg/s", "largest body-rate command"),
     ParamDef("ATT_KR", 3.0, 0.0, 50.0, "1/s", "rate error to angular acceleration"),

@@ -123,3 +123,5 @@ dispersions:                   # 1-sigma, per seed
   initial_vel_m_s: 2.0
   initial_mass_kg: 300
   wind_speed_m_s: 2.0
+  initial_attitude_deg: 0.1    # assumption: the upper stage's navigation-grade INS hands over its attitude to
+                               # about 0.1 deg per axis (the FSW's prior, EKF_HO_ATT_DEG)

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from booster.frames import quat_from_euler_rad, rotation_matrix
+from booster.frames import quat_from_euler_rad, quat_from_rotation_vector, quat_multiply, rotation_matrix
 from booster.mission import Mission, WindPoint
 from plant import dynamics as dx
 
@@ -42,6 +42,7 @@ def initial_state(mission: Mission, rng: np.random.Generator) -> Dispersed:
     d_vel = rng.normal(0.0, 1.0, 3) * disp.initial_vel_m_s
     d_mass = float(rng.normal(0.0, 1.0)) * disp.initial_mass_kg
     d_wind = float(rng.normal(0.0, 1.0)) * disp.wind_speed_m_s
+    d_att_rad = rng.normal(0.0, 1.0, 3) * math.radians(disp.initial_attitude_deg)  # drawn last: the others keep theirs
     mass = max(init.mass_kg + d_mass, mission.vehicle.dry_mass_kg * 1.001)
     state = [0.0] * dx.STATE_SIZE
     state[dx.POS_N] = init.pos_n_m + float(d_pos[0])
@@ -50,7 +51,8 @@ def initial_state(mission: Mission, rng: np.random.Generator) -> Dispersed:
     state[dx.VEL_N] = vel_ned[0] + float(d_vel[0])
     state[dx.VEL_E] = vel_ned[1] + float(d_vel[1])
     state[dx.VEL_D] = vel_ned[2] + float(d_vel[2])
-    state[dx.Q_W], state[dx.Q_X], state[dx.Q_Y], state[dx.Q_Z] = q
+    # The velocity above is the handover's; the stage's real attitude is off it by its small rotation.
+    state[dx.Q_W], state[dx.Q_X], state[dx.Q_Y], state[dx.Q_Z] = quat_multiply(q, quat_from_rotation_vector(d_att_rad))
     state[dx.RATE_P], state[dx.RATE_Q], state[dx.RATE_R] = (math.radians(w) for w in init.omega_b_deg_s)
     state[dx.MASS] = mass
     wind = tuple(

@@ -51,15 +51,16 @@ def test_estimator_against_truth(flight: tuple[InProcessRun, Path]) -> None:
     _, out = flight
     errors = nav_errors(out / "nav.csv", out / "truth.csv")
     assert errors.samples > 20_000  # the whole flight, frame by frame
-    # Issue 3's bounds through the flight: 5 m, 0.5 m/s, 0.5 deg (measured 0.94 m, 0.17 m/s, 0.41 deg since the
-    # handover averages the fixes taken while attached; from one fix it was 3.0 m).
+    # Issue 3's bounds through the flight: 5 m, 0.5 m/s, 0.5 deg (measured 0.94 m, 0.14 m/s, 0.17 deg; the
+    # attitude was 0.41 deg while the handover prior was 1 deg: GPS noise then walked the one axis the
+    # magnetometer cannot see in free fall, the field's own).
     assert errors.position_max_m < 5.0
     assert errors.velocity_max_m_s < 0.5
     assert errors.attitude_max_deg < 0.5
     # Position and velocity NEES (diagonal covariance, 6 dof) averages 6 for a consistent filter; this one
-    # averages 12.3 here, 7.8-12.2 over seeds 1-9 (overconfident: sigma about 1.4 times too small). A filter
-    # off by a factor of two in sigma would give 24.
-    assert 3.0 < errors.nees_mean < 16.0
+    # averages 5.7 here (12.3 before the frame's missed specific force and the radar's tilt at its time of
+    # validity were modelled). Sigma 1.2 times too small would give 8.6.
+    assert 3.0 < errors.nees_mean < 8.6
 
 
 def test_controlled_touchdown(flight: tuple[InProcessRun, Path]) -> None:

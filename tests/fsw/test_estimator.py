@@ -25,7 +25,7 @@ DT = 1.0 / MISSION.fsw.rate_hz  # one IMU sample per FSW frame (100 Hz)
 GPS_EVERY = round(MISSION.fsw.rate_hz / SENSORS.gps.rate_hz)  # 10 Hz
 SIGMA_GPS = np.array([SENSORS.gps.pos_noise_h_m, SENSORS.gps.pos_noise_h_m, SENSORS.gps.pos_noise_v_m])
 SIGMA_GPS_VEL = SENSORS.gps.vel_noise_m_s
-ATT_SIGMA_RAD = math.radians(1.0)  # the FSW's handover attitude uncertainty (flight_software.py)
+ATT_SIGMA_RAD = math.radians(1.0)  # a loose start (the flight's handover prior, EKF_HO_ATT_DEG, is 0.1 deg)
 DURATION_S = 30.0
 
 # The truth: the mission's attitude (engines down, 2 deg off vertical), held; a constant 12 m/s2 mostly upwards
@@ -216,7 +216,7 @@ def filter_state(ekf: Ekf) -> tuple[object, ...]:
         ekf.t_s,
         ekf.omega_b.copy(),
         ekf.specific_force_b.copy(),
-        [(t, p.copy(), v.copy()) for t, p, v in ekf._history],
+        [(t, p.copy(), v.copy(), q) for t, p, v, q in ekf._history],
     )
 
 
@@ -226,8 +226,8 @@ def assert_same_state(a: tuple[object, ...], b: tuple[object, ...]) -> None:
     history_a, history_b = a[-1], b[-1]
     assert isinstance(history_a, list) and isinstance(history_b, list)
     assert len(history_a) == len(history_b)
-    for (ta, pa, va), (tb, pb, vb) in zip(history_a, history_b, strict=True):
-        assert ta == tb
+    for (ta, pa, va, qa), (tb, pb, vb, qb) in zip(history_a, history_b, strict=True):
+        assert ta == tb and qa == qb
         np.testing.assert_array_equal(pa, pb)
         np.testing.assert_array_equal(va, vb)
 
@@ -294,3 +294,38 @@ def test_gps_rejected_for_too_long_resets_to_gps(converged: Run) -> None:
         run.step(gps_offset_m=jump)
     # Now following the (jumped) GPS: within a few GPS sigma of truth + jump.
     assert float(np.linalg.norm(run.ekf.p - (run.p + jump))) < 10.0
+
+
+def test_a_jump_in_the_specific_force_widens_the_velocity_uncertainty() -> None:
+    """A sample per frame misses how the specific force moved within it: a 30 m/s^2 step along body x (an engine
+    lighting) adds (0.5 * 30 * dt)^2 to the velocity variance along that axis in NED, beyond what the same step
+    with a steady specific force adds. The attitude is known exactly here, so the step's own term stands alone."""
+
+    def filter_after(accel_b: tuple[float, float, float]) -> Ekf:
+        ekf = Ekf(SENSORS, MODEL, DT)
+        ekf.initialise(0.0, tuple(P0), tuple(V0), Q_TRUE, (1.0, 1.0, 1.0), 0.1, 1e-12)
+        for accel in ((0.0, 0.0, 0.0), accel_b):
+            ekf.propagate(ImuReading(ekf.t_s + DT, accel, (0.0, 0.0, 0.0), (0.2, 0.0, 0.4)), DT)
+        return ekf
+
+    steady = filter_after((0.0, 0.0, 0.0)).P[3:6, 3:6]
+    jump = filter_after((30.0, 0.0, 0.0)).P[3:6, 3:6]
+    x_ned = R_TRUE[:, 0]
+    np.testing.assert_allclose(jump - steady, (0.5 * 30.0 * DT) ** 2 * np.outer(x_ned, x_ned), atol=1e-12)
+
+
+def test_the_attitude_at_a_delayed_reading_is_the_one_it_was_measured_at() -> None:
+    """A radar range 50 ms old is turned into height with that moment's tilt: turning at 6 deg/s, the stored
+    attitude 5 frames back is 0.3 deg behind the present one, and exactly the one the filter had then."""
+    ekf = Ekf(SENSORS, MODEL, DT)
+    ekf.initialise(0.0, tuple(P0), tuple(V0), Q_TRUE, (1.0, 1.0, 1.0), 0.1, ATT_SIGMA_RAD)
+    rate = (0.0, math.radians(6.0), 0.0)
+    seen: list[tuple[float, Quat]] = []
+    for _ in range(20):
+        ekf.propagate(ImuReading(ekf.t_s + DT, (0.0, 0.0, -9.8), rate, (0.2, 0.0, 0.4)), DT)
+        seen.append((ekf.t_s, ekf.q))
+    t_then, q_then = seen[-6]
+    assert ekf.attitude_at(t_then) == q_then
+    assert ekf.attitude_at(ekf.t_s + 1.0) == ekf.q  # the future is the present estimate
+    turned = 2.0 * math.degrees(math.acos(min(1.0, abs(float(np.dot(q_then, ekf.q))))))
+    assert math.isclose(turned, 0.3, rel_tol=1e-6)

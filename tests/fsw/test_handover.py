@@ -39,6 +39,9 @@ def test_attached_fixes_are_averaged_and_sigma_shrinks() -> None:
     np.testing.assert_allclose(fsw.ekf.v, mean_vel, rtol=0, atol=1e-9)
     sigma = np.sqrt(np.diag(fsw.ekf.P)[:3])
     np.testing.assert_allclose(sigma, [1.5 / 4.0, 1.5 / 4.0, 3.0 / 4.0], rtol=1e-12)  # sqrt(16) = 4
+    # The attitude comes from the upper stage, with its INS's sigma (EKF_HO_ATT_DEG), not from the fixes.
+    attitude_sigma = np.sqrt(np.diag(fsw.ekf.P)[6:9])
+    np.testing.assert_allclose(attitude_sigma, math.radians(ParamStore()["EKF_HO_ATT_DEG"]), rtol=1e-12)
 
 
 def test_a_non_finite_attached_fix_is_rejected_and_counted() -> None:
