@@ -169,8 +169,8 @@ class Ekf:
         P = F @ self.P @ F.T + self._q_diag
         # A sample per frame misses how the specific force moved within the frame: about half the change
         # since the last sample, per axis (an engine lighting is tens of m/s^2 in a few frames).
-        missed = 0.5 * (a_b - self.specific_force_b) * dt
-        P[DV, DV] += R @ np.diag(missed * missed) @ R.T
+        missed_ned = R * (0.5 * (a_b - self.specific_force_b) * dt)  # R diag(m): each body axis's share in NED
+        P[DV, DV] += missed_ned @ missed_ned.T
         self.P = 0.5 * (P + P.T)  # round-off must not make it asymmetric
         self.omega_b = w_b
         self.specific_force_b = a_b

@@ -148,18 +148,6 @@ class Prediction:
 IgnitionMargin = Callable[[np.ndarray, np.ndarray], float]  # (pos, vel) -> > 0 once the burn is due
 
 
-def predict_impact(
-    model: VehicleModel,
-    nav: NavState,
-    fins_out: bool,
-    dt_s: float = 0.5,
-    drag_scale: float = 1.0,
-    ignition_margin: IgnitionMargin | None = None,
-) -> Prediction:
-    """`impact_coast` at once."""
-    return run_to_end(impact_coast(model, nav, fins_out, dt_s, drag_scale, ignition_margin))
-
-
 def impact_coast(
     model: VehicleModel,
     nav: NavState,
@@ -220,17 +208,10 @@ class Steering:
     response: np.ndarray  # 2 x 2: rows position (m), velocity (m/s); columns constant, ramp
 
 
-def steering_response(
-    model: VehicleModel, nav: NavState, fins_out: bool, horizon_s: float, drag_scale: float = 1.0, dt_s: float = 0.5
-) -> Steering:
-    """`steering_coasts` at once."""
-    return run_to_end(steering_coasts(model, nav, fins_out, horizon_s, drag_scale, dt_s))
-
-
 def steering_coasts(
     model: VehicleModel, nav: NavState, fins_out: bool, horizon_s: float, drag_scale: float = 1.0, dt_s: float = 0.5
 ) -> Sliced[Steering]:
-    """Three coasts side by side, as in `predict_impact`: the free one, one pushed sideways by a constant
+    """Three coasts side by side, as in `impact_coast`: the free one, one pushed sideways by a constant
     acceleration and one by a ramping acceleration (the same push on both horizontal axes; each axis's own
     response is read, the cross terms being second order). Drag damps the sideways speed, so the answer is
     not the double integrator's. STEER_SLICE_STEPS a slice."""
@@ -392,7 +373,7 @@ class Guidance:
     def aero_descent(self, nav: NavState, dt_s: float) -> GuidanceOutput:
         """Steer the state at the landing burn's ignition onto the target with no sideways speed: the burn
         then starts over the deck, and its plan has only the residuals to fly. The pushes come from the
-        steering coasts (`steering_response`, at the predictor's rate; the coasting impact is the aim while no
+        steering coasts (`steering_coasts`, at the predictor's rate; the coasting impact is the aim while no
         ignition is predicted), times GDN_AERO_K. The push wanted is compared with the one the accelerometers
         feel across the flow, and the nose's tilt from retrograde is integrated on the difference: the loop
         finds the angle of attack the air really needs, wind included, without a model of either. Tilting the

@@ -5,6 +5,7 @@ measured drag scale and the terminal hold's capped creep."""
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from hypothesis import given, settings
@@ -17,8 +18,11 @@ from fsw.guidance import (
     STEER_SLICE_STEPS,
     Guidance,
     NavState,
-    predict_impact,
-    steering_response,
+    Prediction,
+    Steering,
+    impact_coast,
+    run_to_end,
+    steering_coasts,
 )
 from fsw.params import ParamStore
 from fsw.vehicle_model import VehicleModel, air_density_kg_m3
@@ -26,6 +30,16 @@ from plant.atmosphere import us76
 from tests.conftest import make_mission
 
 MODEL = VehicleModel(make_mission("f9_downrange"))
+
+
+def predict(*args: Any, **kwargs: Any) -> Prediction:
+    return run_to_end(impact_coast(*args, **kwargs))
+
+
+def steering(*args: Any, **kwargs: Any) -> Steering:
+    return run_to_end(steering_coasts(*args, **kwargs))
+
+
 UPRIGHT = quat_from_euler_rad(0.0, math.pi / 2.0, 0.0)  # body x (the nose) straight up
 
 
@@ -53,15 +67,15 @@ def test_steering_response_without_drag_is_the_double_integrators() -> None:
     T^2 / 2 and adds T; a ramp from 0 to 1 m/s^2 moves T^2 / 6 and adds T / 2. Heun's method is exact for the
     constant push and within 1 % (dt 0.5 s over 20 s) for the ramp's position."""
     horizon = 20.0
-    s = steering_response(MODEL, nav(50_000.0, (0.0, 0.0, 100.0)), True, horizon, drag_scale=0.0)
+    s = steering(MODEL, nav(50_000.0, (0.0, 0.0, 100.0)), True, horizon, drag_scale=0.0)
     np.testing.assert_allclose(s.response[:, 0], [horizon**2 / 2.0, horizon], rtol=1e-9)
     np.testing.assert_allclose(s.response[:, 1], [horizon**2 / 6.0, horizon / 2.0], rtol=1e-2)
 
 
-def test_drag_damps_the_steering_response() -> None:
+def test_drag_damps_the_steering() -> None:
     """In the air the push's effect on the sideways speed decays: less than the vacuum's T at the ignition."""
     horizon = 20.0
-    s = steering_response(MODEL, nav(3000.0, (0.0, 0.0, 160.0)), True, horizon)
+    s = steering(MODEL, nav(3000.0, (0.0, 0.0, 160.0)), True, horizon)
     assert 0.3 * horizon < s.response[1, 0] < 0.95 * horizon
 
 
@@ -70,7 +84,7 @@ def test_ignition_is_found_where_the_margin_turns_positive() -> None:
     and 500 m, to the interpolation of a 0.5 s step (a few tenths of a percent)."""
     start = nav(1000.0)
     g = MODEL.gravity_m_s2(750.0)
-    prediction = predict_impact(MODEL, start, True, drag_scale=0.0, ignition_margin=lambda p, v: 500.0 + float(p[2]))
+    prediction = predict(MODEL, start, True, drag_scale=0.0, ignition_margin=lambda p, v: 500.0 + float(p[2]))
     assert prediction.ignition is not None
     assert math.isclose(prediction.ignition.time_to_go_s, math.sqrt(2.0 * 500.0 / g), rel_tol=5e-3)
     assert math.isclose(-float(prediction.ignition.pos_ned_m[2]), 500.0, abs_tol=2.0)
@@ -78,7 +92,7 @@ def test_ignition_is_found_where_the_margin_turns_positive() -> None:
 
 
 def test_no_ignition_when_the_margin_never_turns() -> None:
-    prediction = predict_impact(MODEL, nav(1000.0), True, ignition_margin=lambda p, v: -1.0)
+    prediction = predict(MODEL, nav(1000.0), True, ignition_margin=lambda p, v: -1.0)
     assert prediction.ignition is None
 
 
@@ -99,7 +113,7 @@ def test_the_prediction_sliced_over_frames_is_the_prediction_at_once() -> None:
     np.testing.assert_array_equal(sliced.impact_ned_m, whole.impact_ned_m)
     np.testing.assert_array_equal(sliced.steering.response, whole.steering.response)
     np.testing.assert_array_equal(sliced.steering.pos_ned_m, whole.steering.pos_ned_m)
-    impact_steps = math.ceil(predict_impact(MODEL, start, True).impact.time_to_go_s / 0.5)
+    impact_steps = math.ceil(predict(MODEL, start, True).impact.time_to_go_s / 0.5)
     expected = math.ceil(impact_steps / IMPACT_SLICE_STEPS) + math.ceil(STEER_MAX_STEPS / STEER_SLICE_STEPS)
     assert slices + 1 == expected  # the last slice ends the job instead of yielding
 
