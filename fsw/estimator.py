@@ -128,20 +128,31 @@ class Ekf:
 
     # --- set-up ---------------------------------------------------------------------------------------
     def initialise(
-        self, t_s: float, pos: Vec3, vel: Vec3, q: Quat, pos_sigma_m: Vec3, vel_sigma_m_s: float, att_sigma_rad: float
+        self,
+        t_s: float,
+        pos: Vec3,
+        vel: Vec3,
+        q: Quat,
+        pos_sigma_m: Vec3,
+        vel_sigma_m_s: float,
+        att_sigma_rad: float,
+        gyro_bias_rad_s: Vec3 = (0.0, 0.0, 0.0),
+        gyro_bias_sigma_rad_s: float | None = None,
     ) -> None:
+        """Start from a handover: the gyro bias is the datasheet's turn-on sigma about zero unless a calibration
+        (`gyro_bias_rad_s` and its sigma) is given."""
         self.t_s = t_s
         self.p = np.array(pos, dtype=float)
         self.v = np.array(vel, dtype=float)
         self.q = _normalised(q)
         self.ba = np.zeros(3)
-        self.bg = np.zeros(3)
+        self.bg = np.array(gyro_bias_rad_s, dtype=float)
         sigma = np.zeros(N_ERR)
         sigma[DP] = pos_sigma_m
         sigma[DV] = vel_sigma_m_s
         sigma[DTH] = att_sigma_rad
         sigma[DBA] = self._bias_sigma[0]
-        sigma[DBG] = self._bias_sigma[1]
+        sigma[DBG] = self._bias_sigma[1] if gyro_bias_sigma_rad_s is None else gyro_bias_sigma_rad_s
         self.P = np.diag(sigma**2)
         self._history.clear()
         self.initialised = True

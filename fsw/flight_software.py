@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from booster.frames import quat_from_euler_rad, rotation_matrix, thesis_pitch_rad
+from booster.frames import Vec3, quat_from_euler_rad, rotation_matrix, thesis_pitch_rad
 from booster.mission import Mission
 from booster.protocol import N_CHANNELS, Channel, FlightMode
 from fsw.allocation import FIN, GAS, GIMBAL, N_U, FlightCondition, PinvAllocator, QpAllocator, effectiveness
@@ -107,6 +107,9 @@ class FlightSoftware:
         self._handover_fixes = 0  # GPS fixes averaged while attached
         self._handover_pos_m = np.zeros(3)
         self._handover_vel_m_s = np.zeros(3)
+        self._handover_gyro_samples = 0  # IMU samples averaged while attached
+        self._handover_gyro_rad_s = np.zeros(3)
+        self._handover_rate_rad_s = np.radians(mission.initial_state.omega_b_deg_s)  # the upper stage's rate
         self._alts: list[tuple[str, AltitudeReading]] = []
         self._last_radar_t_s = -math.inf
         self._nav: NavState | None = None
@@ -221,6 +224,12 @@ class FlightSoftware:
             # Attached to the second stage, which holds the stage at the handover state: nothing to propagate,
             # and every fix measures the same state, so their mean is the handover (its sigma falls as 1/sqrt(n);
             # the first fix alone left metres of error at separation).
+            # The gyros measure the upper stage's known rate too: their mean less it is their bias (a transfer
+            # alignment), which no sensor can tell in free fall about the magnetic field's own axis.
+            if all(math.isfinite(w) for w in imu.gyro_b_rad_s):
+                self._handover_gyro_samples += 1
+                share = 1.0 / self._handover_gyro_samples
+                self._handover_gyro_rad_s += share * (np.array(imu.gyro_b_rad_s) - self._handover_gyro_rad_s)
             for fix in gps:
                 if not (np.all(np.isfinite(fix.pos_ned_m)) and np.all(np.isfinite(fix.vel_ned_m_s))):
                     self.ekf.stats.bad_frames += 1  # rejected and flagged, as the estimator's own updates do
@@ -240,6 +249,7 @@ class FlightSoftware:
                     (fix.sigma_h_m / root_n, fix.sigma_h_m / root_n, fix.sigma_v_m / root_n),
                     fix.sigma_vel_m_s / root_n,
                     math.radians(self.params["EKF_HO_ATT_DEG"]),
+                    *self._gyro_calibration(),
                 )
                 vn, ve = self._handover_vel_m_s[0], self._handover_vel_m_s[1]
                 self.plane_heading_rad = math.atan2(ve, vn) if math.hypot(vn, ve) > 1.0 else 0.0
@@ -267,6 +277,17 @@ class FlightSoftware:
                 specific_force_ned_m_s2=np.array(rotation_matrix(self.ekf.q)) @ self.ekf.specific_force_b,
             )
         self._cycles += 1
+
+    def _gyro_calibration(self) -> tuple[Vec3, float | None]:
+        """The gyro bias from the attached samples and its sigma (the white noise over their number; the
+        turn-on sigma, at most); none without samples."""
+        n = self._handover_gyro_samples
+        if n == 0:
+            return (0.0, 0.0, 0.0), None
+        bias = self._handover_gyro_rad_s - self._handover_rate_rad_s
+        imu = self.mission.sensors.imu
+        sigma = min(max(imu.gyro_noise_rad_s, 1e-7) / math.sqrt(n), max(imu.gyro_bias_rad_s, 1e-5))
+        return (float(bias[0]), float(bias[1]), float(bias[2])), sigma
 
     def _integrate_mass(self) -> None:
         """Mass from the commanded thrust once the engines should be burning (ignition delay modelled)."""

@@ -44,6 +44,26 @@ def test_attached_fixes_are_averaged_and_sigma_shrinks() -> None:
     np.testing.assert_allclose(attitude_sigma, math.radians(ParamStore()["EKF_HO_ATT_DEG"]), rtol=1e-12)
 
 
+def test_the_gyros_are_calibrated_against_the_upper_stages_rate_while_attached() -> None:
+    """200 attached samples of gyros with a bias (the datasheet's 5e-5 rad/s, and a non-finite one): the filter
+    starts from their mean, within 4 sigma of the bias, with the sigma of that mean, 1e-4 / sqrt(199); the
+    non-finite sample is left out."""
+    mission = make_mission("f9_downrange")
+    fsw = FlightSoftware(mission, ParamStore())
+    rng = np.random.default_rng(5)
+    bias = np.array([5e-5, -3e-5, 4e-5])
+    noise = mission.sensors.imu.gyro_noise_rad_s
+    for k in range(200):
+        gyro = bias + rng.normal(0.0, noise, 3) if k != 50 else np.array([math.nan, 0.0, 0.0])
+        fsw.on_imu(ImuReading(0.01 * k, (0.0, 0.0, 0.0), (gyro[0], gyro[1], gyro[2]), (0.2, 0.0, 0.4)), None)
+        if k % 10 == 9:  # the last fix comes with the last sample: the start counts all 199 good ones
+            fsw.on_gps(_fix(0.01 * k, (-340_000.0, 0.0, -80_000.0), (1880.0, 0.0, -500.0)))
+        fsw.task_estimate()
+    sigma = noise / math.sqrt(199)
+    np.testing.assert_allclose(np.sqrt(np.diag(fsw.ekf.P)[12:15]), sigma, rtol=1e-12)
+    assert np.all(np.abs(fsw.ekf.bg - bias) < 4.0 * sigma)
+
+
 def test_a_non_finite_attached_fix_is_rejected_and_counted() -> None:
     fsw = FlightSoftware(make_mission("f9_downrange"), ParamStore())
     fsw.on_gps(_fix(0.0, (1.0, 2.0, -80_000.0), (1880.0, 0.0, -500.0)))
