@@ -24,7 +24,8 @@ MavMessage = Any  # pymavlink's generated message classes carry no type informat
 MAX_DATAGRAM = 65_535
 # In lockstep each process waits for the other about a millisecond a frame: polling the socket for up to this
 # long before blocking saves the scheduler's wake-up on each of the two hand-overs (6 -> 9x real time over UDP,
-# benchmarks/bench_fsw.py). It costs a core while it spins, so real-time runs block at once.
+# benchmarks/bench_fsw.py). It yields between polls, so a third busy process is not starved (with a CPU-bound
+# process beside it a flight ran at 2.5x without the yield, 6.8x with it); real-time runs block at once.
 LOCKSTEP_SPIN_S = 0.002
 
 
@@ -71,6 +72,7 @@ class UdpTransport:
             except BlockingIOError:
                 if time.perf_counter() >= end:
                     return None
+                os.sched_yield()  # a third busy process (a test run, a second flight) still gets the core
             except ConnectionRefusedError:
                 continue  # ICMP from an earlier send to a closed port
 
