@@ -139,8 +139,8 @@ class QpAllocator:
             eps_abs=1e-5,
             eps_rel=1e-5,
             max_iter=1000,  # warm-started it needs tens; a cold start on a saturated request may need more
-            # Warm-started, most solves converge in under 25 iterations, OSQP's default interval between
-            # convergence checks: checking every 10 cut the replayed p99 of a flight's 9,000 solves by a sixth.
+            # Warm-started, a solve can converge well inside OSQP's default 25 iterations between convergence
+            # checks; every 10 cut a flight's 9,000 replayed solves' p99 by a sixth, about the machine's noise.
             check_termination=10,
         )
         self._fallback = PinvAllocator()

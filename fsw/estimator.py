@@ -140,7 +140,7 @@ class Ekf:
         gyro_bias_sigma_rad_s: float | None = None,
     ) -> None:
         """Start from a handover: the gyro bias is the datasheet's turn-on sigma about zero unless a calibration
-        (`gyro_bias_rad_s` and its sigma) is given."""
+        (`gyro_bias_rad_s` and its sigma, capped at the turn-on sigma) is given."""
         self.t_s = t_s
         self.p = np.array(pos, dtype=float)
         self.v = np.array(vel, dtype=float)
@@ -152,7 +152,9 @@ class Ekf:
         sigma[DV] = vel_sigma_m_s
         sigma[DTH] = att_sigma_rad
         sigma[DBA] = self._bias_sigma[0]
-        sigma[DBG] = self._bias_sigma[1] if gyro_bias_sigma_rad_s is None else gyro_bias_sigma_rad_s
+        # A calibration is never trusted less than the datasheet's turn-on sigma it improves on.
+        turn_on = self._bias_sigma[1]
+        sigma[DBG] = turn_on if gyro_bias_sigma_rad_s is None else min(gyro_bias_sigma_rad_s, turn_on)
         self.P = np.diag(sigma**2)
         self._history.clear()
         self.initialised = True

@@ -279,14 +279,13 @@ class FlightSoftware:
         self._cycles += 1
 
     def _gyro_calibration(self) -> tuple[Vec3, float | None]:
-        """The gyro bias from the attached samples and its sigma (the white noise over their number; the
-        turn-on sigma, at most); none without samples."""
+        """The gyro bias from the attached samples and its sigma (the white noise over their number); none
+        without samples."""
         n = self._handover_gyro_samples
         if n == 0:
             return (0.0, 0.0, 0.0), None
         bias = self._handover_gyro_rad_s - self._handover_rate_rad_s
-        imu = self.mission.sensors.imu
-        sigma = min(max(imu.gyro_noise_rad_s, 1e-7) / math.sqrt(n), max(imu.gyro_bias_rad_s, 1e-5))
+        sigma = max(self.mission.sensors.imu.gyro_noise_rad_s, 1e-7) / math.sqrt(n)
         return (float(bias[0]), float(bias[1]), float(bias[2])), sigma
 
     def _integrate_mass(self) -> None:
