@@ -4,8 +4,10 @@ Effectiveness comes from the FSW's model of the flight condition (thrust, dynami
 direction, centre of mass): a 3 x 10 matrix B, moment per unit of each normalised actuator. Two strategies
 behind one interface, as PX4's allocators are:
 
-- `QpAllocator`: min |B u - m|^2 + w_e |u|^2 + w_r |u - u_prev|^2 subject to each actuator's range and the
-  change its rate limit allows in one frame, solved by OSQP, warm-started from the last solution.
+- `QpAllocator`: min |B u - m|^2 + sum_i w_i u_i^2 + w_r |u - u_prev|^2 subject to each actuator's range and
+  the change its rate limit allows in one frame, solved by OSQP, warm-started from the last solution. The
+  gimbal's effort weighs more than the fins' and the pods': a gimballed engine pushes the stage sideways, away
+  from the lean the guidance asked for, where a fin's deflection costs nothing but air.
 - `PinvAllocator`: the pseudo-inverse, clipped to the same bounds; the baseline.
 
 Both report the moment they achieved and what they could not allocate.
@@ -23,7 +25,13 @@ import scipy.sparse as sp
 from fsw.vehicle_model import FINS, VehicleModel
 
 _SOLVED = frozenset({int(osqp.SolverStatus.OSQP_SOLVED), int(osqp.SolverStatus.OSQP_SOLVED_INACCURATE)})
-FIN_MIN_QBAR_PA = 1500.0
+# The fins are used while the air past them has a direction the FSW can tell (their effect reverses with the
+# axial flow): an axial airspeed well beyond the wind estimate's error along a near-vertical axis, and enough
+# dynamic pressure that they still move the stage (at 50 Pa the four give about a tenth of the gimbal's moment
+# at the throttle floor). Parked instead, at 20-40 deg of crossflow near the deck, they weathervane the stage
+# with up to three times the gimbal's moment (seed 19: 1.75 MN m against 0.44).
+FIN_MIN_QBAR_PA = 50.0
+FIN_MIN_AXIAL_AIRSPEED_M_S = 3.0
 # Variable layout: gimbal pitch, gimbal yaw, fins 1-4, cold gas 1z, 1y, 2z, 2y (all normalised -1..1)
 N_U = 10
 GIMBAL = slice(0, 2)
@@ -37,6 +45,7 @@ class FlightCondition:
     dynamic_pressure_pa: float
     mach: float
     flow_sign: float  # sign of the body-axial airflow component u (-1 tail-first)
+    axial_airspeed_m_s: float  # |u|, the air-relative speed along the body axis
     x_cm_m: float
     fins_deployed: bool
     cold_gas: bool
@@ -58,9 +67,11 @@ def effectiveness(model: VehicleModel, fc: FlightCondition) -> Effectiveness:
         B[1, 0] = fc.thrust_n * lever * model.gimbal_max_rad
         B[2, 1] = fc.thrust_n * lever * model.gimbal_max_rad
         available[GIMBAL] = True
-    # Slow, the fins do little and the FSW, which does not know the wind, cannot tell which way the air flows
-    # past them (their effect reverses with it): they are left alone.
-    if fc.fins_deployed and fc.dynamic_pressure_pa > FIN_MIN_QBAR_PA:
+    if (
+        fc.fins_deployed
+        and fc.dynamic_pressure_pa > FIN_MIN_QBAR_PA
+        and fc.axial_airspeed_m_s > FIN_MIN_AXIAL_AIRSPEED_M_S
+    ):
         per_rad = fc.dynamic_pressure_pa * model.fin_area_m2 * model.fin_slope_per_rad(fc.mach) * fc.flow_sign
         d = model.fin_x_m - fc.x_cm_m
         r = model.fin_r_m
@@ -119,9 +130,10 @@ class PinvAllocator:
 
 
 class QpAllocator:
-    def __init__(self, w_effort: float, w_rate: float) -> None:
+    def __init__(self, w_effort: float, w_rate: float, w_gimbal: float | None = None) -> None:
         self.w_effort = w_effort
         self.w_rate = w_rate
+        self.w_gimbal = w_effort if w_gimbal is None else w_gimbal  # the gimbal's effort weight
         rows, cols = np.triu_indices(N_U)
         order = np.lexsort((rows, cols))  # CSC order of the upper triangle: by column, then row
         self._rows, self._cols = rows[order], cols[order]
@@ -153,8 +165,9 @@ class QpAllocator:
         scale = max(float(np.max(np.abs(eff.B))), 1.0)
         Bn = eff.B / scale
         mn = moment_n_m / scale
-        reg = self.w_effort + self.w_rate
-        H = 2.0 * (Bn.T @ Bn + reg * np.eye(N_U))
+        reg = np.full(N_U, self.w_effort + self.w_rate)
+        reg[GIMBAL] = self.w_gimbal + self.w_rate
+        H = 2.0 * (Bn.T @ Bn + np.diag(reg))
         f = -2.0 * (Bn.T @ mn + self.w_rate * u_prev)
         self._solver.update(Px=H[self._rows, self._cols], q=f, l=low, u=high)
         result = self._solver.solve(raise_error=False)  # a failed solve falls back, it does not raise

@@ -87,7 +87,7 @@ class FlightSoftware:
         self.guidance = Guidance(self.model, params)
         self.attitude = AttitudeController(self._gains())
         self.observer = DisturbanceObserver(params["ATT_DOB_TAU_S"])
-        self.qp = QpAllocator(params["ALLOC_W_EFFORT"], params["ALLOC_W_RATE"])
+        self.qp = QpAllocator(params["ALLOC_W_EFFORT"], params["ALLOC_W_RATE"], params["ALLOC_W_GIMBAL"])
         self.pinv = PinvAllocator()
         init = mission.initial_state
         roll, pitch, yaw = (math.radians(a) for a in init.euler_deg)
@@ -155,6 +155,7 @@ class FlightSoftware:
         self.observer.tau_s = self.params["ATT_DOB_TAU_S"]
         self.qp.w_effort = self.params["ALLOC_W_EFFORT"]
         self.qp.w_rate = self.params["ALLOC_W_RATE"]
+        self.qp.w_gimbal = self.params["ALLOC_W_GIMBAL"]
         self.guidance.params_changed()
 
     # --- inputs -------------------------------------------------------------------------------------------
@@ -397,9 +398,13 @@ class FlightSoftware:
 
     def _flight_condition(self, nav: NavState, out: GuidanceOutput) -> FlightCondition:
         R = np.array(rotation_matrix(nav.q_wxyz))
-        u_body = float((R.T @ nav.vel_ned_m_s)[0])
+        # The air's speed, the wind estimate taken out: near the deck it is the wind, not the descent, that
+        # blows past the fins and sets which way they work.
+        wind_ne = self.guidance.wind.wind_ne_m_s
+        air_ned = nav.vel_ned_m_s - np.array((float(wind_ne[0]), float(wind_ne[1]), 0.0))
+        u_body = float(R[:, 0] @ air_ned)
         rho = air_density_kg_m3(nav.alt_m)
-        speed = nav.speed_m_s
+        speed = float(np.linalg.norm(air_ned))
         qbar = 0.5 * rho * speed * speed
         self.out.dynamic_pressure_pa = qbar
         self.out.mach = speed / speed_of_sound_m_s(nav.alt_m)
@@ -408,6 +413,7 @@ class FlightSoftware:
             dynamic_pressure_pa=qbar,
             mach=self.out.mach,
             flow_sign=1.0 if u_body >= 0.0 else -1.0,
+            axial_airspeed_m_s=abs(u_body),
             x_cm_m=nav.x_cm_m,
             fins_deployed=self._fins_out(),
             cold_gas=out.cold_gas,

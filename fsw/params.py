@@ -112,6 +112,7 @@ _DEFS: Final = (
     ParamDef("ALLOC_PINV", 0.0, 0.0, 1.0, "", "1: pseudo-inverse baseline instead of the QP"),
     ParamDef("ALLOC_W_RATE", 1e-3, 0.0, 10.0, "", "QP weight on the change from the last command"),
     ParamDef("ALLOC_W_EFFORT", 1e-4, 0.0, 10.0, "", "QP weight on actuator effort"),
+    ParamDef("ALLOC_W_GIMBAL", 3e-3, 0.0, 10.0, "", "QP weight on gimbal effort (its push costs the lean)"),
     # --- thesis section 6 set-up (ideal_wrench missions, fsw/thesis_pitch.py) ---------------------------
     # The profile's ramp rates are our reading: the thesis's figure 31 did not survive the text extraction.
     ParamDef("TP_RATE_UP", 1.0, 0.05, 20.0, "deg/s", "pitch profile: ramp rate from theta0 up to TP_PEAK_DEG"),

@@ -31,9 +31,13 @@ DT = 0.01  # the FSW frame
 MODEL = VehicleModel(make_mission("terminal_descent"))
 PARAMS = ParamStore()
 W_EFFORT, W_RATE = PARAMS["ALLOC_W_EFFORT"], PARAMS["ALLOC_W_RATE"]
+W_GIMBAL = PARAMS["ALLOC_W_GIMBAL"]
+# The flight weights on each actuator's effort: the gimbal's above the rest (fsw/allocation.py).
+W_EFFORT_U = np.where(np.arange(N_U) < GIMBAL.stop, W_GIMBAL, W_EFFORT)
 X_CM = MODEL.x_cm_m(31_000.0)
 # Dynamic pressure at and below which the fins are left alone (1 Pa when first written, then raised to 1500 Pa).
 FIN_QBAR = float(getattr(allocation, "FIN_MIN_QBAR_PA", 1.0))
+FIN_AXIAL = allocation.FIN_MIN_AXIAL_AIRSPEED_M_S
 
 
 def condition(**changes: float | bool) -> FlightCondition:
@@ -42,6 +46,7 @@ def condition(**changes: float | bool) -> FlightCondition:
         "dynamic_pressure_pa": 20_000.0,
         "mach": 2.0,
         "flow_sign": -1.0,
+        "axial_airspeed_m_s": 150.0,
         "x_cm_m": X_CM,
         "fins_deployed": True,
         "cold_gas": True,
@@ -62,6 +67,8 @@ def flight_conditions(draw: st.DrawFn) -> FlightCondition:
         ),
         mach=draw(st.floats(0.3, 5.0)),
         flow_sign=draw(st.sampled_from([-1.0, 1.0])),
+        # Around the fins' cut-off, or anything up to the entry burn's.
+        axial_airspeed_m_s=draw(st.one_of(st.floats(0.5 * FIN_AXIAL, 2.0 * FIN_AXIAL), st.floats(0.0, 2_000.0))),
         x_cm_m=MODEL.x_cm_m(mass),
         fins_deployed=draw(st.booleans()),
         cold_gas=draw(st.booleans()),
@@ -96,7 +103,7 @@ def objective(eff: Effectiveness, u: np.ndarray, request: np.ndarray, u_prev: np
     """The QP's cost, in the allocator's own normalisation (moments over max |B|)."""
     scale = max(float(np.max(np.abs(eff.B))), 1.0)
     r = (eff.B @ u - request) / scale
-    return float(r @ r + W_EFFORT * (u @ u) + W_RATE * ((u - u_prev) @ (u - u_prev)))
+    return float(r @ r + W_EFFORT_U @ (u * u) + W_RATE * ((u - u_prev) @ (u - u_prev)))
 
 
 # ======================================== effectiveness ====================================================
@@ -135,6 +142,38 @@ def test_fins_only_deployed_and_above_the_cut_off(deployed: bool, qbar: float, a
     assert bool(eff.available[FIN].all()) is available
     assert bool(eff.available[FIN].any()) is available
     assert bool(np.any(eff.B[:, FIN] != 0.0)) is available
+
+
+@pytest.mark.parametrize(
+    ("axial_m_s", "available"),
+    [(FIN_AXIAL, False), (math.nextafter(FIN_AXIAL, math.inf), True), (0.0, False), (100.0, True)],
+)
+def test_fins_only_where_the_air_has_a_direction_along_the_axis(axial_m_s: float, available: bool) -> None:
+    # Their effect reverses with the axial flow: below a few m/s of it (a slow fall in a crosswind, the
+    # wind estimate's error) the FSW cannot tell which way they work.
+    eff = effectiveness(MODEL, condition(axial_airspeed_m_s=axial_m_s))
+    assert bool(eff.available[FIN].all()) is available
+    assert bool(np.any(eff.B[:, FIN] != 0.0)) is available
+
+
+def test_the_gimbal_leaves_to_the_fins_what_they_can_do() -> None:
+    # The landing burn's condition (one engine near the floor, 1 kPa), a pitch moment of half what the fins
+    # reach. No rate term: this is the split the effort weights settle on frame after frame.
+    eff = effectiveness(MODEL, condition(thrust_n=400_000.0, dynamic_pressure_pa=1_000.0, mach=0.1, cold_gas=False))
+    request = np.array([0.0, 0.5 * float(np.sum(np.abs(eff.B[1, FIN]))), 0.0])
+
+    def gimbal_share(w_gimbal: float) -> float:
+        result = QpAllocator(W_EFFORT, 0.0, w_gimbal).allocate(request, eff, np.zeros(N_U), 1.0)
+        assert result.ok
+        # Met within 1e-4 of the request (the effort weights trade ~2e-5 of it, OSQP's eps 1e-5 the rest).
+        assert result.achieved_n_m[1] == pytest.approx(request[1], rel=1e-4)
+        return float(eff.B[1, GIMBAL] @ result.u[GIMBAL]) / float(request[1])
+
+    # By hand, with the weights as the only difference: the gimbal's share goes as its B^2 / w against the
+    # four fins' (about equal B): 1 / (1 + 4) = 0.2 at equal weights (0.27 measured: the fins also have to
+    # cancel each other's roll and yaw), 1 / (1 + 4 * 30) = 0.008 at the flight weights.
+    assert gimbal_share(W_EFFORT) > 0.2
+    assert gimbal_share(W_GIMBAL) < 0.02
 
 
 @pytest.mark.parametrize("flow_sign", [-1.0, 1.0])
@@ -214,17 +253,17 @@ def test_qp_reproduces_a_feasible_request(fc: FlightCondition, u_frac: list[floa
 @given(fc=flight_conditions(), u_frac=st.lists(st.floats(-0.8, 0.8), min_size=N_U, max_size=N_U))
 def test_qp_is_the_regularised_optimum(fc: FlightCondition, u_frac: list[float]) -> None:
     # With the flight weights and no bound active (u_prev = u0 inside, wide box), the QP's minimiser is the
-    # closed-form solution of (Bn'Bn + (w_e + w_r) I) u = Bn' mn + w_r u_prev.
+    # closed-form solution of (Bn'Bn + diag(w_e) + w_r I) u = Bn' mn + w_r u_prev.
     eff = effectiveness(MODEL, fc)
     u0 = np.where(eff.available, np.array(u_frac), 0.0)
     request = eff.B @ u0
     assume(float(np.linalg.norm(request)) > 0.0)
     scale = max(float(np.max(np.abs(eff.B))), 1.0)
     Bn = eff.B / scale
-    H = Bn.T @ Bn + (W_EFFORT + W_RATE) * np.eye(N_U)
+    H = Bn.T @ Bn + np.diag(W_EFFORT_U + W_RATE)
     u_star = np.linalg.solve(H, Bn.T @ (request / scale) + W_RATE * u0)
     assume(np.all(np.abs(u_star) < 0.99))  # bounds inactive, or the closed form does not apply
-    result = QpAllocator(W_EFFORT, W_RATE).allocate(request, eff, u0, 1.0)
+    result = QpAllocator(W_EFFORT, W_RATE, W_GIMBAL).allocate(request, eff, u0, 1.0)
     assert result.ok
     # Cost within 1e-5 of the optimum's. Not tighter, and u itself not compared: along B's null space (four
     # fins, three moments) the cost's curvature is only 2 (w_e + w_r) = 2.2e-3, so OSQP's eps of 1e-5 leaves u
@@ -237,7 +276,7 @@ def test_qp_is_the_regularised_optimum(fc: FlightCondition, u_frac: list[float])
     np.testing.assert_allclose(result.achieved_n_m, eff.B @ u_star, rtol=0.0, atol=atol)
 
 
-SHARED_QP = QpAllocator(W_EFFORT, W_RATE)  # one solver across examples, warm-started, as in flight
+SHARED_QP = QpAllocator(W_EFFORT, W_RATE, W_GIMBAL)  # one solver across examples, warm-started, as in flight
 
 
 @settings(max_examples=300, deadline=None)
@@ -269,7 +308,7 @@ def test_qp_no_worse_than_clipped_pseudo_inverse(
     authority = reach(eff)
     request = np.array(demand) * authority
     assume(np.any(np.abs(request) > 1.01 * authority) and np.any(authority > 0.0))  # infeasible on some axis
-    qp = QpAllocator(W_EFFORT, W_RATE).allocate(request, eff, u_prev, DT)
+    qp = QpAllocator(W_EFFORT, W_RATE, W_GIMBAL).allocate(request, eff, u_prev, DT)
     pinv = PinvAllocator().allocate(request, eff, u_prev, DT)
     scale = max(float(np.max(np.abs(eff.B))), 1.0)
     # The QP minimises the residual plus small effort and rate penalties, so the statement that holds is on
@@ -282,23 +321,23 @@ def test_qp_no_worse_than_clipped_pseudo_inverse(
     # (normalised units), plus the same 1e-5 relative.
     r_qp = float(np.linalg.norm(qp.unallocated_n_m)) / scale
     r_pinv = float(np.linalg.norm(pinv.unallocated_n_m)) / scale
-    penalty = W_EFFORT * float(pinv.u @ pinv.u) + W_RATE * float((pinv.u - u_prev) @ (pinv.u - u_prev))
+    penalty = float(W_EFFORT_U @ (pinv.u * pinv.u)) + W_RATE * float((pinv.u - u_prev) @ (pinv.u - u_prev))
     assert r_qp**2 <= r_pinv**2 + penalty + 1e-5 * (1.0 + j_pinv)
 
 
 def test_qp_can_leave_more_residual_than_pinv_by_design() -> None:
     # Why the literal "residual no worse than pinv + 1e-6" is not asserted: gimbal only, pitch asked at 1.01x
     # and yaw at 0.5x the authority. Both saturate pitch; the pseudo-inverse gives yaw exactly, the QP gives
-    # yaw short by (w_e + w_r) / (1 + w_e + w_r) of it, for the effort it saves.
+    # yaw short by (w_g + w_r) / (1 + w_g + w_r) of it, for the effort it saves (w_g: the gimbal's weight).
     eff = effectiveness(MODEL, condition(fins_deployed=False, cold_gas=False))
     authority = reach(eff)
     request = np.array([0.0, 1.01, 0.5]) * authority
     u_prev = np.zeros(N_U)
-    qp = QpAllocator(W_EFFORT, W_RATE).allocate(request, eff, u_prev, 1.0)
+    qp = QpAllocator(W_EFFORT, W_RATE, W_GIMBAL).allocate(request, eff, u_prev, 1.0)
     pinv = PinvAllocator().allocate(request, eff, u_prev, 1.0)
     assert pinv.unallocated_n_m[2] == pytest.approx(0.0, abs=1e-6 * authority[2])
-    lam = W_EFFORT + W_RATE
-    # 2 % of the expected shortfall: OSQP's eps 1e-5 against a shortfall of ~5.5e-4 (normalised).
+    lam = W_GIMBAL + W_RATE
+    # 2 % of the expected shortfall: OSQP's eps 1e-5 against a shortfall of ~2e-3 (normalised).
     assert qp.unallocated_n_m[2] == pytest.approx(0.5 * authority[2] * lam / (1.0 + lam), rel=0.02)
     excess = (np.linalg.norm(qp.unallocated_n_m) - np.linalg.norm(pinv.unallocated_n_m)) / np.linalg.norm(request)
     assert excess > 1e-6
@@ -307,11 +346,11 @@ def test_qp_can_leave_more_residual_than_pinv_by_design() -> None:
 def test_qp_converges_from_a_cold_start() -> None:
     # Found by hypothesis: engine lit, cold gas on, fins stowed (their bounds collapse to 0 = 0); pure yaw at
     # 6x the authority, the gimbal rate-limited around u_prev.
-    fc = FlightCondition(2_036_353.0, 0.0, 1.0, -1.0, 14.9, False, True)
+    fc = FlightCondition(2_036_353.0, 0.0, 1.0, -1.0, 0.0, 14.9, False, True)
     eff = effectiveness(MODEL, fc)
     u_prev = np.zeros(N_U)
     u_prev[0] = 0.125
-    qp = QpAllocator(W_EFFORT, W_RATE)
+    qp = QpAllocator(W_EFFORT, W_RATE, W_GIMBAL)
     result = qp.allocate(np.array([0.0, 0.0, 6.0]) * reach(eff), eff, u_prev, DT)
     assert result.ok
     assert qp.failures == 0
@@ -336,7 +375,7 @@ def test_non_finite_request_is_refused_as_a_zero_request(bad: float, axis: int, 
     request[axis] = bad
 
     def make() -> QpAllocator | PinvAllocator:
-        return QpAllocator(W_EFFORT, W_RATE) if kind == "qp" else PinvAllocator()
+        return QpAllocator(W_EFFORT, W_RATE, W_GIMBAL) if kind == "qp" else PinvAllocator()
 
     refused = make().allocate(request, eff, u_prev, DT)
     zero = make().allocate(np.zeros(3), eff, u_prev, DT)
@@ -349,7 +388,7 @@ def test_non_finite_request_is_refused_as_a_zero_request(bad: float, axis: int, 
 
 def test_qp_recovers_after_a_refused_request() -> None:
     # The refused frame must not leave the warm start poisoned.
-    qp = QpAllocator(W_EFFORT, W_RATE)
+    qp = QpAllocator(W_EFFORT, W_RATE, W_GIMBAL)
     eff = effectiveness(MODEL, condition())
     u_prev = np.zeros(N_U)
     qp.allocate(np.array([math.nan, 0.0, 0.0]), eff, u_prev, DT)
@@ -367,6 +406,6 @@ def test_unavailable_actuators_park_at_their_rate() -> None:
     u_prev = np.zeros(N_U)
     u_prev[FIN] = [0.5, -0.5, 0.001, 0.0]
     step = eff.rate_per_s[2] * DT
-    for allocator in (QpAllocator(W_EFFORT, W_RATE), PinvAllocator()):
+    for allocator in (QpAllocator(W_EFFORT, W_RATE, W_GIMBAL), PinvAllocator()):
         result = allocator.allocate(np.array([0.0, 1e5, 0.0]), eff, u_prev, DT)
         np.testing.assert_allclose(result.u[FIN], [0.5 - step, -0.5 + step, 0.0, 0.0], atol=1e-12)
