@@ -494,9 +494,12 @@ class Guidance:
         return 0.5 * scale * air_density_kg_m3(nav.alt_m) * nav.speed_m_s**2 * cd_area
 
     def tilt_limit_rad(self, height_m: float) -> float:
-        """The lean allowed shrinks with height, so the stage is upright and still before the legs touch."""
+        """The lean allowed shrinks with height, so the stage is upright and still before the legs touch: to
+        GDN_FINAL_TILT over GDN_TILT_H_M, reached GDN_UPRIGHT_H_M above the deck. The last metres (a second or
+        two at touchdown speed) let the attitude loop, whose pointing lags a turning command by its rate over
+        ATT_KP, catch up: shrunk at the deck itself, the lean was 0.6-0.8 deg over the limit at touchdown."""
         p = self.params
-        share = min(1.0, max(height_m, 0.0) / p["GDN_TILT_H_M"])
+        share = min(1.0, max(height_m - p["GDN_UPRIGHT_H_M"], 0.0) / p["GDN_TILT_H_M"])
         return math.radians(p["GDN_FINAL_TILT"] + (p["GDN_MAX_TILT"] - p["GDN_FINAL_TILT"]) * share)
 
     def vertical_specific_force_m_s2(self, height_m: float, speed_m_s: float, mass_kg: float) -> float:

@@ -182,3 +182,19 @@ def test_terminal_hold_leans_into_a_crosswind_early_while_it_may() -> None:
     # The speed change asked over the time left is what the push takes away and no more.
     time_to_go, total = g._terminal_reach(height, over.mass_kg, vertical)
     assert math.isclose(-lean[1], reach * 1.2 * deck_reach * time_to_go / total, rel_tol=1e-9)
+
+
+def test_the_lean_limit_is_down_to_its_last_degrees_before_the_deck() -> None:
+    """The limit shrinks from GDN_MAX_TILT to GDN_FINAL_TILT over GDN_TILT_H_M, and has done so
+    GDN_UPRIGHT_H_M above the deck: the attitude loop gets those metres to catch up before touchdown."""
+    params = ParamStore()
+    g = Guidance(MODEL, params)
+    final, top = math.radians(params["GDN_FINAL_TILT"]), math.radians(params["GDN_MAX_TILT"])
+    upright, span = params["GDN_UPRIGHT_H_M"], params["GDN_TILT_H_M"]
+    assert upright > 0.0
+    for height in (0.0, 0.5 * upright, upright):
+        assert g.tilt_limit_rad(height) == final
+    # Linear in between (1e-12: round-off of the share), and the widest from there up.
+    assert math.isclose(g.tilt_limit_rad(upright + 0.5 * span), 0.5 * (final + top), rel_tol=1e-12)
+    assert math.isclose(g.tilt_limit_rad(upright + span), top, rel_tol=1e-12)
+    assert g.tilt_limit_rad(upright + 10.0 * span) == top
