@@ -53,7 +53,7 @@ class PlannerWeights:
     position: float  # per step, on |p|^2: be over the target early
     terminal_position: float  # on |p_N|^2
     terminal_velocity: float  # on |v_N|^2
-    terminal_lean: float  # on the lean the stage has at touchdown, |a_N|^2: upright on the deck
+    terminal_lean: float  # on the lean at the end, |a_N - a_hold|^2: the lean that holds the stage there
     settle_s: float  # the last seconds before touchdown are weighted as touchdown itself: settled, not arriving
     glide_slack: float  # per metre outside the glide cone (linear) and its square
 
@@ -191,7 +191,7 @@ class LateralPlanner:
         n, w, dt = self.steps, self.weights, ref.dt_s
         # P (upper triangle, same order as _build), as OSQP's 1/2 z'Pz: twice the weights.
         pv: list[float] = []
-        settle_from = n - max(1, math.ceil(w.settle_s / dt)) if dt > 0.0 else n - 1
+        settle_from = self._settle_from(dt)
         for k in range(n + 1):
             if k > settle_from:  # the settled part's share of the touchdown weights, per step
                 share = 1.0 / (n - settle_from)
@@ -231,6 +231,28 @@ class LateralPlanner:
                 av += [float(d[0]), float(d[1]), 1.0]  # dir . p + s >= -r
         av += [1.0] * n
         return np.asarray(pv), np.asarray(av)
+
+    def _settle_from(self, dt: float) -> int:
+        """The last state before the settled part: states after it carry the end's weights."""
+        n = self.steps
+        return n - max(1, math.ceil(self.weights.settle_s / dt)) if dt > 0.0 else n - 1
+
+    def _hold_lean_m_s2(self, ref: DescentReference, disturbance_m_s2: np.ndarray) -> np.ndarray:
+        """Per step, the lean that holds the stage still against the push: c a = -d. Where the lean is not
+        trusted to act (c under `trusted`) nothing is asked. The plan ends at the gate, not on the deck, and the
+        terminal hold below it starts from this lean: an upright stage handed over in a crosswind took 3 s to
+        lean back into it (seed 14, 1.6 m/s downwind by the deck)."""
+        n = self.steps
+        d = np.broadcast_to(np.asarray(disturbance_m_s2, dtype=float), (n, 2))
+        c = np.asarray(ref.lean_effectiveness, dtype=float)
+        trusted = c >= max(self.weights.trusted, 1e-6)
+        hold = np.where(trusted[:, None], -d / np.where(trusted, c, 1.0)[:, None], 0.0)
+        # Inside the step's polygon: the plan's lean cannot go further.
+        reach = np.asarray(ref.lean_max_m_s2, dtype=float) * _INSCRIBED
+        size = np.max(np.abs(hold @ _DIRECTIONS.T), axis=1)
+        scale = np.where(size > reach, reach / np.maximum(size, 1e-12), 1.0)
+        result: np.ndarray = hold * scale[:, None]
+        return result
 
     def _effort_weight(self, c: float) -> float:
         """Where the air's share of the lean is large, its model (lift slopes, wind) is least sure and its sign
@@ -310,6 +332,13 @@ class LateralPlanner:
             q[self._u(0, i)] = -2.0 * self.weights.accel_change * float(a_prev[i])
         for k in range(1, n + 1):
             q[self._s(k)] = self.weights.glide_slack
+        # The settled part's lean weight pulls towards the holding lean, not upright: wa |a - a_hold|^2.
+        settle_from = self._settle_from(ref.dt_s)
+        hold = self._hold_lean_m_s2(ref, np.asarray(disturbance_m_s2, dtype=float))
+        wa = self.weights.terminal_lean / (n - settle_from)
+        for k in range(max(settle_from + 1, 1), n + 1):  # the first state is fixed: no weight acts on it
+            for i in range(N_INPUT):
+                q[self._x(k, _A + i)] = -2.0 * wa * float(hold[k - 1, i])
         self._solver.update(Px=self._p_pattern.data(P), Ax=self._a_pattern.data(A), q=q, l=low, u=high)
         result = self._solver.solve(raise_error=False)
         info = result.info

@@ -66,7 +66,7 @@ _DEFS: Final = (
     ParamDef("GDN_PLAN_WPOS", 0.02, 0.0, 100.0, "1/s4", "landing plan: weight on the distance off the target"),
     ParamDef("GDN_PLAN_WTPOS", 300.0, 0.0, 1.0e6, "1/s4", "landing plan: weight on the miss at touchdown"),
     ParamDef("GDN_PLAN_WTVEL", 3000.0, 0.0, 1.0e6, "1/s2", "landing plan: weight on sideways speed at touchdown"),
-    ParamDef("GDN_PLAN_WTLEAN", 300.0, 0.0, 1.0e6, "s4/m2", "landing plan: weight on the lean left at touchdown"),
+    ParamDef("GDN_PLAN_WTLEAN", 300.0, 0.0, 1.0e6, "s4/m2", "landing plan: weight on the end's lean off the push's"),
     ParamDef("GDN_PLAN_SETTLE", 4.0, 0.0, 10.0, "s", "landing plan: last seconds weighted as the touchdown itself"),
     ParamDef("GDN_DECK_MARGIN", 0.5, 0.0, 5.0, "m", "landing burn: the speed profile's deck lies this far below"),
     ParamDef("GDN_GATE_H_M", 40.0, 0.0, 500.0, "m", "landing plan ends at this height; below it the terminal hold"),

@@ -3,6 +3,7 @@ re-solving it as the burn goes on lands a point mass on the target."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -194,3 +195,31 @@ def test_a_push_per_step_equal_to_a_constant_gives_the_same_plan() -> None:
     fading = np.outer(np.linspace(1.0, 0.0, STEPS), push)
     faded = LateralPlanner(STEPS, WEIGHTS).solve(0.0, *x0, fading, ref)
     assert float(np.abs(faded.accel_m_s2[-5:] - constant.accel_m_s2[-5:]).max()) > 0.05
+
+
+def test_the_plan_ends_leaning_against_a_steady_push() -> None:
+    # The plan ends at the low gate, where the terminal hold takes over: a stage over the target and at rest
+    # in a steady 1 m/s^2 push (c = 1) is handed over holding the lean that cancels it, c a = -d, not upright.
+    ref = reference(10.0, c=1.0, damping=0.05)
+    push = np.array([0.0, 1.0])
+    plan = LateralPlanner(STEPS, WEIGHTS).solve(0.0, np.zeros(2), np.zeros(2), -push, -push, push, ref)
+    assert plan.ok
+    # 2 % of the push: OSQP's tolerance and the effort weight (1 against the end's 3000) are all that pull
+    # the last commands away from it. Pulled towards upright instead, they were 0.53-0.93 of it, and the
+    # stage reached the gate at 0.17 m/s downwind.
+    np.testing.assert_allclose(plan.accel_m_s2[-6:], np.tile(-push, (6, 1)), atol=0.02)
+    assert float(np.linalg.norm(plan.vel_m_s[-1])) < 0.01
+
+
+def test_the_holding_lean_is_inside_the_polygon_and_only_where_the_lean_is_trusted() -> None:
+    planner = LateralPlanner(STEPS, WEIGHTS)
+    c = np.linspace(-1.0, 1.0, STEPS)
+    ref = dataclasses.replace(reference(10.0), lean_effectiveness=c)
+    hold = planner._hold_lean_m_s2(ref, np.array([0.0, 9.0]))  # three times the 3 m/s^2 reach
+    for k in range(STEPS):
+        if c[k] < WEIGHTS.trusted:
+            np.testing.assert_array_equal(hold[k], 0.0)
+        else:
+            assert hold[k, 1] < 0.0  # against the push
+            # On the polygon's edge (1e-12: round-off), never beyond it.
+            assert float(np.max(np.abs(_DIRECTIONS @ hold[k]))) == pytest.approx(3.0 * _INSCRIBED, rel=1e-12)
