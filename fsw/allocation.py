@@ -27,8 +27,8 @@ from fsw.vehicle_model import FINS, VehicleModel
 _SOLVED = frozenset({int(osqp.SolverStatus.OSQP_SOLVED), int(osqp.SolverStatus.OSQP_SOLVED_INACCURATE)})
 # The fins are used while the air past them has a direction the FSW can tell (their effect reverses with the
 # axial flow): an axial airspeed well beyond the wind estimate's error along a near-vertical axis, and enough
-# dynamic pressure that they still move the stage (at 50 Pa the four give about a tenth of the gimbal's moment
-# at the throttle floor). Parked instead, at 20-40 deg of crossflow near the deck, they weathervane the stage
+# dynamic pressure that they still move the stage (at 50 Pa the four give about a quarter of the gimbal's
+# moment at the throttle floor). Parked instead, at 20-40 deg of crossflow near the deck, they weathervane the stage
 # with up to three times the gimbal's moment (seed 19: 1.75 MN m against 0.44).
 FIN_MIN_QBAR_PA = 50.0
 FIN_MIN_AXIAL_AIRSPEED_M_S = 3.0

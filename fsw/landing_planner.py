@@ -240,8 +240,8 @@ class LateralPlanner:
     def _hold_lean_m_s2(self, ref: DescentReference, disturbance_m_s2: np.ndarray) -> np.ndarray:
         """Per step, the lean that holds the stage still against the push: c a = -d. Where the lean is not
         trusted to act (c under `trusted`) nothing is asked. The plan ends at the gate, not on the deck, and the
-        terminal hold below it starts from this lean: an upright stage handed over in a crosswind took 3 s to
-        lean back into it (seed 14, 1.6 m/s downwind by the deck)."""
+        terminal hold below it starts from this lean: handed over upright in a crosswind, seed 14's stage took
+        3 s to lean back into it (from the gate at 36 m to 9.6 deg at 10 m)."""
         n = self.steps
         d = np.broadcast_to(np.asarray(disturbance_m_s2, dtype=float), (n, 2))
         c = np.asarray(ref.lean_effectiveness, dtype=float)
