@@ -191,10 +191,9 @@ class LateralPlanner:
         n, w, dt = self.steps, self.weights, ref.dt_s
         # P (upper triangle, same order as _build), as OSQP's 1/2 z'Pz: twice the weights.
         pv: list[float] = []
-        settle_from = self._settle_from(dt)
+        settle_from, share = self._settled(dt)
         for k in range(n + 1):
             if k > settle_from:  # the settled part's share of the touchdown weights, per step
-                share = 1.0 / (n - settle_from)
                 wp, wv, wa = (share * w.terminal_position, share * w.terminal_velocity, share * w.terminal_lean)
             else:
                 wp, wv, wa = (w.position if k > 0 else 0.0), 0.0, 0.0
@@ -232,10 +231,11 @@ class LateralPlanner:
         av += [1.0] * n
         return np.asarray(pv), np.asarray(av)
 
-    def _settle_from(self, dt: float) -> int:
-        """The last state before the settled part: states after it carry the end's weights."""
+    def _settled(self, dt: float) -> tuple[int, float]:
+        """The last state before the settled part, and each settled state's share of the end's weights."""
         n = self.steps
-        return n - max(1, math.ceil(self.weights.settle_s / dt)) if dt > 0.0 else n - 1
+        settle_from = n - max(1, math.ceil(self.weights.settle_s / dt)) if dt > 0.0 else n - 1
+        return settle_from, 1.0 / (n - settle_from)
 
     def _hold_lean_m_s2(self, ref: DescentReference, disturbance_m_s2: np.ndarray) -> np.ndarray:
         """Per step, the lean that holds the stage still against the push: c a = -d. Where the lean is not
@@ -333,9 +333,9 @@ class LateralPlanner:
         for k in range(1, n + 1):
             q[self._s(k)] = self.weights.glide_slack
         # The settled part's lean weight pulls towards the holding lean, not upright: wa |a - a_hold|^2.
-        settle_from = self._settle_from(ref.dt_s)
+        settle_from, share = self._settled(ref.dt_s)
         hold = self._hold_lean_m_s2(ref, np.asarray(disturbance_m_s2, dtype=float))
-        wa = self.weights.terminal_lean / (n - settle_from)
+        wa = share * self.weights.terminal_lean
         for k in range(max(settle_from + 1, 1), n + 1):  # the first state is fixed: no weight acts on it
             for i in range(N_INPUT):
                 q[self._x(k, _A + i)] = -2.0 * wa * float(hold[k - 1, i])

@@ -35,8 +35,8 @@ W_GIMBAL = PARAMS["ALLOC_W_GIMBAL"]
 # The flight weights on each actuator's effort: the gimbal's above the rest (fsw/allocation.py).
 W_EFFORT_U = np.where(np.arange(N_U) < GIMBAL.stop, W_GIMBAL, W_EFFORT)
 X_CM = MODEL.x_cm_m(31_000.0)
-# Dynamic pressure at and below which the fins are left alone (1 Pa when first written, 1500 Pa, now 50 Pa).
-FIN_QBAR = float(getattr(allocation, "FIN_MIN_QBAR_PA", 1.0))
+# Dynamic pressure and axial airspeed at and below which the fins are left alone.
+FIN_QBAR = allocation.FIN_MIN_QBAR_PA
 FIN_AXIAL = allocation.FIN_MIN_AXIAL_AIRSPEED_M_S
 
 
