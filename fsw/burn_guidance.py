@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from booster.frames import rotation_matrix
-from fsw.landing_planner import PLAN_MIN_TIME_TO_GO_S
+from fsw.landing_planner import PLAN_MIN_TIME_TO_GO_S, DescentNodes
 from fsw.powered_descent import (
     BrakingCurve,
     BurnPlan,
@@ -157,13 +157,13 @@ class BurnGuidance:
             self.end_time_s = nav.t_s + self.time_to_go_s(nav, unlit_s)
             self.retimed += 1
         t_go = self.end_time_s - nav.t_s
-        ref = self.reference(nav, t_go, unlit_s)
+        ref, nodes = self.reference(nav, t_go, unlit_s)
         target = self.g.target_ned_m
         height = nav.feet_height_m() - self._gate_m()
         pos = np.array([nav.pos_ned_m[0] - target[0], nav.pos_ned_m[1] - target[1], -height])
         u_prev = np.array([lean_last_m_s2[0], lean_last_m_s2[1], self._up_last])
         guess = None if self.plan is not None else self._guess(nav, pos, t_go)
-        disturbance = self._disturbance(nav, ref)
+        disturbance = self._disturbance(nav, nodes)
         plan = self.qp.solve(nav.t_s, pos, nav.vel_ned_m_s, lean_now_m_s2, u_prev, ref, disturbance, guess)
         self.solves += 1
         if plan.ok:
@@ -202,7 +202,7 @@ class BurnGuidance:
         inputs[:, 2] = ups[:n]
         return states, inputs
 
-    def reference(self, nav: NavState, t_go_s: float, unlit_s: float) -> BurnReference:
+    def reference(self, nav: NavState, t_go_s: float, unlit_s: float) -> tuple[BurnReference, DescentNodes]:
         g, model, p = self.g, self.g.model, self.g.params
         n = self.qp.steps
         dt = t_go_s / n
@@ -219,10 +219,13 @@ class BurnGuidance:
         axis_rate = math.radians(p["GDN_AXIS_RATE"])
         full = model.thrust_per_engine_n
         m_k = nav.mass_kg
+        alts = np.empty(n)
+        masses = np.empty(n)
         for k in range(n):
             h, speed, up = float(heights[k]), float(speeds[k]), max(float(ups[k]), 1.0)
             feet = h + self._gate_m()
             alt = feet + model.x_cm_m(m_k)
+            alts[k], masses[k] = alt, m_k
             lit = (k + 0.5) * dt >= unlit_s
             c[k], damping = g.lean_effectiveness(alt, speed, up * m_k if lit else 0.0, up * m_k)
             k_h[k] = damping / m_k
@@ -253,12 +256,12 @@ class BurnGuidance:
             glide_floor_m=p["GDN_GLIDE_FLOOR"],
             end_vel_ned_m_s=np.array([0.0, 0.0, aim_speed]),
             end_up_m_s2=g.vertical_specific_force_m_s2(self._gate_m(), aim_speed, m_k),
-        )
+        ), DescentNodes(alts, np.asarray(speeds[:n], dtype=float), masses)
 
-    def _disturbance(self, nav: NavState, ref: BurnReference) -> np.ndarray:
-        """As the lateral planner's: the wind's share follows the crossflow's damping down the plan, the rest
-        of what the accelerometers miss is held. Vertically the drag's measured scale is the model's."""
-        horizontal = self.g.planned_disturbance(nav, ref.damping_h_per_s)
+    def _disturbance(self, nav: NavState, nodes: DescentNodes) -> np.ndarray:
+        """As the lateral planner's: the wind's share follows eq. 20 down the plan, the rest of what the
+        accelerometers miss is held. Vertically the drag's measured scale is the model's."""
+        horizontal = self.g.planned_disturbance(nav, nodes)
         return np.column_stack((horizontal, np.zeros(len(horizontal))))
 
     def command(self, nav: NavState, height_m: float) -> tuple[float, np.ndarray] | None:

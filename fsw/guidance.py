@@ -25,6 +25,7 @@ from booster.frames import Vec3, rotation_matrix
 from fsw.burn_guidance import BurnGuidance, lean_now_m_s2
 from fsw.landing_planner import (
     PLAN_MIN_TIME_TO_GO_S,
+    DescentNodes,
     DescentReference,
     LateralPlan,
     LateralPlanner,
@@ -42,6 +43,7 @@ DRAG_SCALE_MIN_M_S2 = 0.5  # drag below this is not measured (accelerometer bias
 DRAG_SCALE_LIMITS = (0.7, 1.5)  # the measured drag against the model's, as far as it is believed
 DRAG_SCALE_TAU_S = 2.0  # low-pass of the measured drag ratio
 TERMINAL_POINTS = 17  # heights at which the terminal hold integrates its time and reach to touchdown
+DEG_TO_RAD = math.pi / 180.0  # as math.radians multiplies, so arrays and floats agree to the bit
 TERMINAL_MIN_S = 2.0  # the terminal hold spreads its speed change over no less than this
 STEER_PROBE_M_S2 = 1.0  # sideways push of the steering's sensitivity coasts (the response is near linear)
 # Longer coasts take longer steps: the drag's time constant is 10 s or more all the way down (k rho |v| stays
@@ -463,15 +465,25 @@ class Guidance:
 
     def speed_profile_m_s(self, height_m: float, mass_kg: float) -> float:
         """Descent speed the landing burn tracks against the height of the feet: v^2 = v_td^2 + 2 int a dh."""
-        p = self.params
         h = max(height_m, 0.0)
+        blend = self.params["GDN_BLEND_H_M"]
+        return math.sqrt(float(self._speed_sq(min(h, blend), max(h - blend, 0.0), mass_kg)))
+
+    def speed_profile_array_m_s(self, heights_m: np.ndarray, mass_kg: float) -> np.ndarray:
+        """`speed_profile_m_s` at many heights at once (the terminal hold's, every frame below the gate)."""
+        h = np.maximum(np.asarray(heights_m, dtype=float), 0.0)
+        blend = self.params["GDN_BLEND_H_M"]
+        result: np.ndarray = np.sqrt(self._speed_sq(np.minimum(h, blend), np.maximum(h - blend, 0.0), mass_kg))
+        return result
+
+    def _speed_sq(self, low: float | np.ndarray, above: float | np.ndarray, mass_kg: float) -> float | np.ndarray:
+        """v^2 of the profile from the height's share below GDN_BLEND_H_M and the rest above it."""
+        p = self.params
         blend = p["GDN_BLEND_H_M"]
         a_final = self.final_deceleration_m_s2(mass_kg)
         a_ref = max(self.reference_deceleration_m_s2(mass_kg), a_final)
-        low = min(h, blend)
         v_sq = p["GDN_TD_VEL"] ** 2 + 2.0 * a_final * low + (a_ref - a_final) * low * low / blend
-        v_sq += 2.0 * a_ref * max(h - blend, 0.0)
-        return math.sqrt(v_sq)
+        return v_sq + 2.0 * a_ref * above
 
     def _ignition_margin_m_s(self, feet_height_m: float, v_down_m_s: float, mass_kg: float) -> float:
         """How much faster the fall is than the speed profile at the height it will be at once the engine
@@ -499,8 +511,19 @@ class Guidance:
         two at touchdown speed) let the attitude loop, whose pointing lags a turning command by its rate over
         ATT_KP, catch up: shrunk at the deck itself, the lean was 0.6-0.8 deg over the limit at touchdown."""
         p = self.params
-        share = min(1.0, max(height_m - p["GDN_UPRIGHT_H_M"], 0.0) / p["GDN_TILT_H_M"])
-        return math.radians(p["GDN_FINAL_TILT"] + (p["GDN_MAX_TILT"] - p["GDN_FINAL_TILT"]) * share)
+        return float(self._tilt_from_share(min(1.0, max(height_m - p["GDN_UPRIGHT_H_M"], 0.0) / p["GDN_TILT_H_M"])))
+
+    def tilt_limit_array_rad(self, heights_m: np.ndarray) -> np.ndarray:
+        """`tilt_limit_rad` at many heights at once."""
+        p = self.params
+        share = np.minimum(
+            1.0, np.maximum(np.asarray(heights_m, dtype=float) - p["GDN_UPRIGHT_H_M"], 0.0) / p["GDN_TILT_H_M"]
+        )
+        return np.asarray(self._tilt_from_share(share), dtype=float)
+
+    def _tilt_from_share(self, share: float | np.ndarray) -> float | np.ndarray:
+        p = self.params
+        return (p["GDN_FINAL_TILT"] + (p["GDN_MAX_TILT"] - p["GDN_FINAL_TILT"]) * share) * DEG_TO_RAD
 
     def vertical_specific_force_m_s2(self, height_m: float, speed_m_s: float, mass_kg: float) -> float:
         """What the thrust must give vertically on the profile at this height: gravity plus the profile's
@@ -526,10 +549,10 @@ class Guidance:
         c = (thrust_n - lift) / planned_thrust_n if planned_thrust_n > 0.0 else 0.0
         return c, qbar * self._normal_area_per_rad_m2 / max(speed_m_s, 1.0)
 
-    def descent_reference(self, nav: NavState, unlit_s: float = 0.0) -> tuple[DescentReference, float]:
+    def descent_reference(self, nav: NavState, unlit_s: float = 0.0) -> tuple[DescentReference, float, DescentNodes]:
         """The vertical plan from here down to the low gate along the speed profile, sampled at the planner's
-        steps, and the time to go. Heights at the nodes come from t(h) = int dh / v(h). For `unlit_s` more
-        seconds the engine is still starting: a lean then acts through the air alone."""
+        steps, the time to go, and the plan's nodes. Heights at the nodes come from t(h) = int dh / v(h). For
+        `unlit_s` more seconds the engine is still starting: a lean then acts through the air alone."""
         p, model, n = self.params, self.model, self.planner.steps
         h0 = max(nav.feet_height_m(), 0.0)
         mass = nav.mass_kg
@@ -545,11 +568,15 @@ class Guidance:
         damping = np.empty(n)
         lean_max = np.empty(n)
         lean_rate = np.empty(n)
+        alt = np.empty(n)
+        descent = np.empty(n)
+        masses = np.empty(n)
         axis_rate = math.radians(p["GDN_AXIS_RATE"])
         m_k = mass
         for k in range(n):
             h = 0.5 * float(node_h[k] + node_h[k + 1])
             speed = self.speed_profile_m_s(h, mass)
+            alt[k], descent[k], masses[k] = h + model.x_cm_m(m_k), speed, m_k
             up = self.vertical_specific_force_m_s2(h, speed, m_k)
             acting = 0.0 if (k + 0.5) * dt < unlit_s else up * m_k
             c[k], damping[k] = self.lean_effectiveness(h + model.x_cm_m(m_k), speed, acting, up * m_k)
@@ -568,7 +595,7 @@ class Guidance:
             glide_floor_m=p["GDN_GLIDE_FLOOR"],
             lean_lag_s=p["GDN_PLAN_LAG_S"],
         )
-        return ref, t_go
+        return ref, t_go, DescentNodes(alt, descent, masses)
 
     def plan_landing(self, nav: NavState, unlit_s: float = 0.0) -> LateralPlan | None:
         """Re-solve the horizontal plan from the estimate (the guidance's slow task, in the landing burn)."""
@@ -579,18 +606,24 @@ class Guidance:
             up = self.vertical_specific_force_m_s2(nav.feet_height_m(), nav.speed_m_s, nav.mass_kg)
             self.burn.solve(nav, unlit_s, lean_now_m_s2(nav, up), self._lean_accel)
             return None
-        ref, t_go = self.descent_reference(nav, unlit_s)
+        ref, t_go, nodes = self.descent_reference(nav, unlit_s)
         if t_go <= PLAN_MIN_TIME_TO_GO_S and self.plan is not None:
             return self.plan  # the last second to the gate flies the plan already made
         up = self.vertical_specific_force_m_s2(nav.feet_height_m(), nav.speed_m_s, nav.mass_kg)
+        push = self.planned_disturbance(nav, nodes)
+        # The wind's push alone: what else the accelerometers miss up here (the lean's lift, mostly) is no
+        # guide to the deck, and it swung the handover by metres per second from one solve to the next.
+        end_pos, end_vel = self.gate_handover(np.zeros(2), nav.mass_kg)
         plan = self.planner.solve(
             nav.t_s,
             nav.pos_ned_m[:2] - self.target_ned_m[:2],
             nav.vel_ned_m_s[:2],
             lean_now_m_s2(nav, up),
             self._lean_accel,
-            self.planned_disturbance(nav, ref.damping_per_s),
+            push,
             ref,
+            end_pos,
+            end_vel,
         )
         self.plan_solves += 1
         if plan.ok:
@@ -598,16 +631,59 @@ class Guidance:
             self.plan = plan
         return plan
 
-    def _damping_per_s(self, nav: NavState) -> float:
-        """The crossflow's damping of horizontal speed per unit mass, here and now."""
-        _, damping = self.lean_effectiveness(nav.alt_m, nav.speed_m_s, 0.0, 0.0)
-        return damping / nav.mass_kg
+    def wind_push_m_s2(self, alt_m: np.ndarray, descent_m_s: np.ndarray, mass_kg: np.ndarray) -> np.ndarray:
+        """Per row, the horizontal force per unit mass of eq. 20's body aerodynamics on an upright stage with no
+        horizontal speed, falling at `descent_m_s` through the estimated wind (N x 2). The flow meets the
+        body at atan(wind / descent): near the deck it is nearly across the body, where the fits give their
+        largest coefficients (CD 3.6 and CL 2.1 at 80 deg), and the push stays at 1-2 m/s^2 in a 10-12 m/s
+        wind however slowly the stage falls. Drag acts along the flow, its horizontal share sin(angle); lift
+        across it, in the plane of axis and flow, downwind with the share cos(angle)."""
+        return self._crossflow(alt_m, descent_m_s, mass_kg)[0]
 
-    def planned_disturbance(self, nav: NavState, damping_per_s: np.ndarray) -> np.ndarray:
-        """The push a plan expects at each step, given the crossflow's damping there: the wind's share follows
-        it down the burn (it fades as the burn slows), the rest of what the accelerometers miss is held."""
-        wind = self.wind.wind_ne_m_s
-        return self._lateral_disturbance + np.outer(damping_per_s - self._damping_per_s(nav), wind)
+    def wind_push_slope_m_s2(self, alt_m: np.ndarray, descent_m_s: np.ndarray, mass_kg: np.ndarray) -> np.ndarray:
+        """Per row, how much the wind's push grows per radian the stage leans into the wind (per unit mass):
+        the flow then meets the body at a larger angle, where eq. 20's fits give more lift and drag. Near the
+        deck in a crosswind it is a fifth of the thrust's own share (by hand, 2.2 against 11.3 m/s^2 per rad
+        in a 10 m/s wind), which the axial-flow lift of `lean_effectiveness` does not see."""
+        return self._crossflow(alt_m, descent_m_s, mass_kg)[1]
+
+    def _crossflow(
+        self, alt_m: np.ndarray, descent_m_s: np.ndarray, mass_kg: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(`wind_push_m_s2`, `wind_push_slope_m_s2`) together: one pass over the coefficients."""
+        wind = np.asarray(self.wind.wind_ne_m_s, dtype=float)[:2]
+        across = float(np.linalg.norm(wind))
+        alt = np.atleast_1d(np.asarray(alt_m, dtype=float))
+        aero = self.model.body_aero
+        fall = np.maximum(np.atleast_1d(np.asarray(descent_m_s, dtype=float)), 0.0)
+        angle = np.arctan2(across, fall)
+        join = math.radians(LIFT_JOIN_DEG)
+        above = angle >= join
+        cl_join = aero.cl0 + aero.cl_alpha_per_rad * join
+        cl = np.where(above, aero.cl0 + aero.cl_alpha_per_rad * angle, cl_join * angle / join)
+        cl_slope = np.where(above, aero.cl_alpha_per_rad, cl_join / join)
+        cd = aero.cd0 + aero.cd_alpha_per_rad * angle + aero.cd_alpha2_per_rad2 * angle * angle
+        cd_slope = aero.cd_alpha_per_rad + 2.0 * aero.cd_alpha2_per_rad2 * angle
+        q_s = 0.5 * air_density_array(alt) * (fall * fall + across * across) * aero.reference_area_m2
+        mass = np.asarray(mass_kg, dtype=float)
+        sin, cos = np.sin(angle), np.cos(angle)
+        slope: np.ndarray = q_s * (cd_slope * sin + cl_slope * cos) / mass
+        if not across > 0.0:
+            return np.zeros((len(alt), 2)), slope
+        push: np.ndarray = np.outer(q_s * (cd * sin + cl * cos) / mass, wind / across)
+        return push, slope
+
+    def _wind_push_now_m_s2(self, nav: NavState) -> np.ndarray:
+        pushed = self.wind_push_m_s2(np.array([nav.alt_m]), np.array([nav.vel_ned_m_s[2]]), np.array([nav.mass_kg]))
+        return pushed[0]
+
+    def planned_disturbance(self, nav: NavState, nodes: DescentNodes) -> np.ndarray:
+        """The push a plan expects at each of its steps: what the accelerometers miss now, held, with the
+        wind's share changed by as much as eq. 20 says it changes between here and the step (it falls, then
+        grows again near the deck, where the flow comes nearly across the body)."""
+        pushed = self.wind_push_m_s2(nodes.alt_m, nodes.descent_m_s, nodes.mass_kg)
+        result: np.ndarray = self._lateral_disturbance + pushed - self._wind_push_now_m_s2(nav)
+        return result
 
     def _observe_lateral_disturbance(
         self, nav: NavState, thrust_now_n: float, thrust_dir_ned: np.ndarray, dt_s: float
@@ -619,7 +695,7 @@ class Guidance:
         with forces of their own, and seeding the burn with that estimate threw one stage 24 m off."""
         if thrust_now_n <= 0.0:
             # Until the engine has lit, what the air does is the wind's push on a stage at rest in the air.
-            self._lateral_disturbance = self._damping_per_s(nav) * self.wind.wind_ne_m_s
+            self._lateral_disturbance = self._wind_push_now_m_s2(nav)
             return
         x_axis = np.array(rotation_matrix(nav.q_wxyz))[:, 0]
         thrust_accel = thrust_now_n / nav.mass_kg * thrust_dir_ned[:2]
@@ -687,22 +763,73 @@ class Guidance:
         size = float(np.linalg.norm(creep))
         if size > p["GDN_TERM_VMAX"]:
             creep *= p["GDN_TERM_VMAX"] / size
-        time_to_go_s, reach_m_s = self._terminal_reach(max(height_m, 0.0), nav.mass_kg, vertical)
-        needed = creep - nav.vel_ned_m_s[:2] - self._lateral_disturbance * time_to_go_s
+        residual = self._lateral_disturbance - self._wind_push_now_m_s2(nav)
+        _, reach_m_s, pushed_m_s = self._terminal_reach(max(height_m, 0.0), nav.mass_kg, vertical, residual)
+        needed = creep - nav.vel_ned_m_s[:2] - pushed_m_s
         reach_now = math.tan(self.tilt_limit_rad(height_m)) * vertical
         return reach_now * needed / reach_m_s / vertical
 
-    def _terminal_reach(self, height_m: float, mass_kg: float, vertical: float) -> tuple[float, float]:
-        """Time to touchdown along the speed profile, and the speed change the tilt limit allows over it
-        (its integral; a floor of TERMINAL_MIN_S of the present reach, so the law stays finite at the deck)."""
+    def _terminal_profile(
+        self, height_m: float, mass_kg: float, vertical: float, residual_m_s2: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """From this height to touchdown along the speed profile: the duration of each of its intervals, the
+        lean's reach (tilt limit times the vertical specific force) and the push over each (N x 2): eq. 20's
+        wind push at the interval's fall, plus the residual the accelerometers say the model misses."""
         margin = self.params["GDN_DECK_MARGIN"]
         heights = np.linspace(height_m, 0.0, TERMINAL_POINTS)
-        speeds = np.array([self.speed_profile_m_s(float(h) + margin, mass_kg) for h in heights])
-        reach = np.array([math.tan(self.tilt_limit_rad(float(h))) * vertical for h in heights])
+        speeds = self.speed_profile_array_m_s(heights + margin, mass_kg)
+        reach = np.array([math.tan(float(limit)) for limit in self.tilt_limit_array_rad(heights)]) * vertical
         dt = -np.diff(heights) * 2.0 / (speeds[1:] + speeds[:-1])
-        time_to_go = max(float(dt.sum()), TERMINAL_MIN_S)
-        total = max(float((0.5 * (reach[1:] + reach[:-1]) * dt).sum()), float(reach[0]) * TERMINAL_MIN_S)
-        return time_to_go, total
+        mid_alt = 0.5 * (heights[1:] + heights[:-1]) + self.model.x_cm_m(mass_kg)
+        mid_fall, masses = 0.5 * (speeds[1:] + speeds[:-1]), np.full(len(dt), mass_kg)
+        pushed, slope = self._crossflow(mid_alt, mid_fall, masses)
+        # The lean into the wind buys its thrust's share less the push it adds (eq. 20 across the flow).
+        effective = np.clip(1.0 - slope / vertical, 0.0, 1.0)
+        return dt, 0.5 * (reach[1:] + reach[:-1]) * effective, pushed + np.asarray(residual_m_s2, dtype=float)[:2]
+
+    def _terminal_reach(
+        self, height_m: float, mass_kg: float, vertical: float, residual_m_s2: np.ndarray | None = None
+    ) -> tuple[float, float, np.ndarray]:
+        """Time to touchdown along the speed profile, the speed change the tilt limit allows over it (its
+        integral), and the one the push gives. A floor of TERMINAL_MIN_S on the time, the push's mean and the
+        present reach held over it, keeps the law finite at the deck."""
+        residual = np.zeros(2) if residual_m_s2 is None else residual_m_s2
+        dt, reach, push = self._terminal_profile(height_m, mass_kg, vertical, residual)
+        duration = float(dt.sum())
+        time_to_go = max(duration, TERMINAL_MIN_S)
+        reach_now = math.tan(self.tilt_limit_rad(height_m)) * vertical
+        total = max(float((reach * dt).sum()), reach_now * TERMINAL_MIN_S)
+        mean_push = (push * dt[:, None]).sum(axis=0) / duration if duration > 0.0 else push[0]
+        return time_to_go, total, mean_push * time_to_go
+
+    def gate_handover(self, residual_m_s2: np.ndarray, mass_kg: float) -> tuple[np.ndarray, np.ndarray]:
+        """Where the landing plan should leave the stage at the gate, relative to the target, and how fast, for
+        the terminal hold to cope with the push it will meet (eq. 20's wind push along the speed profile, plus
+        the residual the accelerometers say the model misses). Below the gate the lean's limit shrinks to a
+        few degrees: in a 10-12 m/s deck wind the body's crossflow force (1.6-2.1 m/s^2) outgrows the 4.5 deg
+        of lean at the deck (about 1 m/s^2), and a stage handed over at rest drifts downwind at 2 m/s by
+        touchdown. If the push's speed change over the hold is more than GDN_TERM_SHARE of the lean's reach,
+        the stage arrives moving upwind by the excess, and downwind of the target by as far as the hold then
+        carries it (the hold spreads its lean over the time left in proportion to the reach)."""
+        zero = np.zeros(2)
+        residual = np.asarray(residual_m_s2, dtype=float)[:2]
+        if not np.all(np.isfinite(residual)):
+            return zero, zero
+        gate = self.params["GDN_GATE_H_M"]
+        speed = self.speed_profile_m_s(gate + self.params["GDN_DECK_MARGIN"], mass_kg)
+        vertical = self.vertical_specific_force_m_s2(gate, speed, mass_kg)
+        dt, reach, push = self._terminal_profile(gate, mass_kg, vertical, residual)
+        gained = (push * dt[:, None]).sum(axis=0)
+        size = float(np.linalg.norm(gained))
+        share = self.params["GDN_TERM_SHARE"]
+        excess = size - share * float((reach * dt).sum())
+        if excess <= 0.0:
+            return zero, zero
+        direction = gained / size
+        # The hold's speed along the push, from -excess at the gate to zero at touchdown.
+        along = -excess + np.concatenate(([0.0], np.cumsum(push @ direction * dt - share * reach * dt)))
+        travel = float((0.5 * (along[1:] + along[:-1]) * dt).sum())
+        return -travel * direction, -excess * direction
 
     def _lateral_feedback(self, nav: NavState, h: float, vertical: float, tilt_max: float, dt_s: float) -> np.ndarray:
         """Without a plan: position and velocity feedback, turned into a lean through the net lateral force per

@@ -74,6 +74,16 @@ class DescentReference:
 
 
 @dataclass(frozen=True, slots=True)
+class DescentNodes:
+    """The vertical plan at the middle of each of a plan's steps: where the stage is, how fast it falls, and
+    its mass (for the push the wind gives it there)."""
+
+    alt_m: np.ndarray
+    descent_m_s: np.ndarray
+    mass_kg: np.ndarray
+
+
+@dataclass(frozen=True, slots=True)
 class LateralPlan:
     t0_s: float
     dt_s: float
@@ -310,12 +320,19 @@ class LateralPlanner:
         a_prev_m_s2: np.ndarray,
         disturbance_m_s2: np.ndarray,
         ref: DescentReference,
+        end_pos_m: np.ndarray | None = None,
+        end_vel_m_s: np.ndarray | None = None,
     ) -> LateralPlan:
         """From the state relative to the target, the lean the stage has and the one commanded last. The push
-        the model misses is one pair for the whole horizon, or one per step (N x 2)."""
+        the model misses is one pair for the whole horizon, or one per step (N x 2). The plan ends at
+        `end_pos_m` (relative to the target) moving at `end_vel_m_s`, both zero unless given: its settled part
+        is weighted towards that motion, on the line through the end at the end's speed."""
         n = self.steps
         x0 = np.array([*pos_rel_m[:2], *vel_m_s[:2], *lean_m_s2[:2]], dtype=float)
-        inputs = (x0, a_prev_m_s2, disturbance_m_s2, ref.lean_effectiveness, ref.lean_max_m_s2, ref.height_m)
+        end_p = np.zeros(2) if end_pos_m is None else np.asarray(end_pos_m, dtype=float)[:2]
+        end_v = np.zeros(2) if end_vel_m_s is None else np.asarray(end_vel_m_s, dtype=float)[:2]
+        limits = (ref.lean_effectiveness, ref.lean_max_m_s2, ref.height_m)
+        inputs = (x0, a_prev_m_s2, disturbance_m_s2, *limits, end_p, end_v)
         if not all(np.all(np.isfinite(v)) for v in inputs) or not (ref.dt_s > 0.0 and math.isfinite(ref.dt_s)):
             self.failures += 1
             return _hold(t_s, ref.dt_s, n, a_prev_m_s2, "non-finite input")
@@ -336,9 +353,13 @@ class LateralPlanner:
         settle_from, share = self._settled(ref.dt_s)
         hold = self._hold_lean_m_s2(ref, np.asarray(disturbance_m_s2, dtype=float))
         wa = share * self.weights.terminal_lean
+        wp, wv = share * self.weights.terminal_position, share * self.weights.terminal_velocity
         for k in range(max(settle_from + 1, 1), n + 1):  # the first state is fixed: no weight acts on it
+            p_ref = end_p - end_v * ((n - k) * ref.dt_s)
             for i in range(N_INPUT):
                 q[self._x(k, _A + i)] = -2.0 * wa * float(hold[k - 1, i])
+                q[self._x(k, _P + i)] = -2.0 * wp * float(p_ref[i])
+                q[self._x(k, _V + i)] = -2.0 * wv * float(end_v[i])
         self._solver.update(Px=self._p_pattern.data(P), Ax=self._a_pattern.data(A), q=q, l=low, u=high)
         result = self._solver.solve(raise_error=False)
         info = result.info

@@ -8,7 +8,8 @@ import math
 from typing import Any
 
 import numpy as np
-from hypothesis import given, settings
+import pytest
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from booster.frames import quat_from_euler_rad
@@ -25,8 +26,9 @@ from fsw.guidance import (
     steering_coasts,
 )
 from fsw.params import ParamStore
-from fsw.vehicle_model import VehicleModel, air_density_kg_m3
+from fsw.vehicle_model import VehicleModel, air_density_array, air_density_kg_m3
 from plant.atmosphere import us76
+from plant.body_aero import BodyAeroModel
 from tests.conftest import make_mission
 
 MODEL = VehicleModel(make_mission("f9_downrange"))
@@ -180,7 +182,7 @@ def test_terminal_hold_leans_into_a_crosswind_early_while_it_may() -> None:
     reach = math.tan(g.tilt_limit_rad(height)) * vertical
     assert lean[1] < -1.2 * deck_reach  # more than the push: upwind speed banked
     # The speed change asked over the time left is what the push takes away and no more.
-    time_to_go, total = g._terminal_reach(height, over.mass_kg, vertical)
+    time_to_go, total, _ = g._terminal_reach(height, over.mass_kg, vertical)
     assert math.isclose(-lean[1], reach * 1.2 * deck_reach * time_to_go / total, rel_tol=1e-9)
 
 
@@ -198,3 +200,79 @@ def test_the_lean_limit_is_down_to_its_last_degrees_before_the_deck() -> None:
     assert math.isclose(g.tilt_limit_rad(upright + 0.5 * span), 0.5 * (final + top), rel_tol=1e-12)
     assert math.isclose(g.tilt_limit_rad(upright + span), top, rel_tol=1e-12)
     assert g.tilt_limit_rad(upright + 10.0 * span) == top
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    fall_m_s=st.floats(0.0, 200.0),
+    wind_n=st.floats(-15.0, 15.0),
+    wind_e=st.floats(-15.0, 15.0),
+    alt_m=st.floats(0.0, 3000.0),
+)
+def test_the_wind_push_is_the_plants_body_force_on_an_upright_stage(
+    fall_m_s: float, wind_n: float, wind_e: float, alt_m: float
+) -> None:
+    """The FSW's model of the push and the plant's eq. 20 read the same vehicle file: on an upright stage with
+    no horizontal speed they must agree (to round-off), at every flow angle the landing burn meets."""
+    mission = make_mission("f9_downrange")
+    g = Guidance(MODEL, ParamStore())
+    g.wind.wind_ne_m_s = np.array([wind_n, wind_e])
+    mass = 30_000.0
+    push = g.wind_push_m_s2(np.array([alt_m]), np.array([fall_m_s]), np.array([mass]))[0]
+    # Upright: body x is up, y east, z north; the stage's velocity relative to the air is (0, 0, fall) - wind.
+    density = float(air_density_array(np.array([alt_m]))[0])
+    _fx, fy, fz, *_ = BodyAeroModel(mission.vehicle.aero).wrench(-fall_m_s, -wind_e, -wind_n, density, 15.0)
+    np.testing.assert_allclose(push, [fz / mass, fy / mass], rtol=1e-9, atol=1e-12)
+
+
+def test_the_gate_asks_for_upwind_speed_only_beyond_what_the_hold_can_do() -> None:
+    g = Guidance(MODEL, ParamStore())
+    mass = 30_000.0
+    # In still air and with no residual the hold needs nothing of the gate.
+    for v in g.gate_handover(np.zeros(2), mass):
+        np.testing.assert_array_equal(v, 0.0)
+    gate = g.params["GDN_GATE_H_M"]
+    speed = g.speed_profile_m_s(gate + g.params["GDN_DECK_MARGIN"], mass)
+    vertical = g.vertical_specific_force_m_s2(gate, speed, mass)
+    dt, reach, _ = g._terminal_profile(gate, mass, vertical, np.zeros(2))
+    allowed = g.params["GDN_TERM_SHARE"] * float((reach * dt).sum()) / float(dt.sum())  # as a steady push
+    # A steady push east just inside the hold's share: nothing; beyond it, the excess as speed west, and
+    # the stage starts east of the target by as far as the hold carries it back.
+    inside = g.gate_handover(np.array([0.0, 0.99 * allowed]), mass)
+    np.testing.assert_array_equal(inside[1], 0.0)
+    end_pos, end_vel = g.gate_handover(np.array([0.0, 1.5 * allowed]), mass)
+    excess = 0.5 * allowed * float(dt.sum())
+    np.testing.assert_allclose(end_vel, [0.0, -excess], rtol=1e-9, atol=1e-12)
+    assert end_pos[0] == 0.0 and end_pos[1] > 0.0
+    # The hold's speed goes from the excess westwards to zero: it carries the stage west all the way, and
+    # not as far as the excess would over the whole hold.
+    assert 0.0 < end_pos[1] < excess * float(dt.sum())
+
+
+@settings(max_examples=60, deadline=None)
+@given(fall_m_s=st.floats(1.0, 150.0), wind_m_s=st.floats(0.5, 15.0), alt_m=st.floats(0.0, 2000.0))
+def test_the_leans_own_push_is_the_plants_slope_into_the_wind(fall_m_s: float, wind_m_s: float, alt_m: float) -> None:
+    """`wind_push_slope_m_s2` against the plant's eq. 20: lean the body into the wind by a small angle either
+    way and difference its push downwind."""
+    mission = make_mission("f9_downrange")
+    g = Guidance(MODEL, ParamStore())
+    g.wind.wind_ne_m_s = np.array([0.0, wind_m_s])  # the air moves east: upwind is west
+    body = BodyAeroModel(mission.vehicle.aero)
+    density = float(air_density_array(np.array([alt_m]))[0])
+
+    def push_east(lean_rad: float) -> float:
+        s, c = math.sin(lean_rad), math.cos(lean_rad)
+        # Body x (nose) tilted west by the lean, y across it in the east-down plane, z north.
+        x_b, y_b = np.array([0.0, -s, -c]), np.array([0.0, c, -s])
+        air = np.array([0.0, -wind_m_s, fall_m_s])  # the stage's velocity relative to the air, NED
+        fx, fy, _fz, *_ = body.wrench(float(x_b @ air), float(y_b @ air), 0.0, density, 15.0)
+        return float(fx * x_b[1] + fy * y_b[1]) / 30_000.0
+
+    angle = math.atan2(wind_m_s, fall_m_s)
+    step = 1e-5
+    # Away from the lift ramp's kink at 15 deg, where the slope has no single value.
+    assume(abs(angle - math.radians(15.0)) > 10 * step)
+    slope = (push_east(step) - push_east(-step)) / (2.0 * step)
+    mine = float(g.wind_push_slope_m_s2(np.array([alt_m]), np.array([fall_m_s]), np.array([30_000.0]))[0])
+    # 1e-6 relative: the central difference's error over 1e-5 rad; the two models are otherwise the same.
+    assert mine == pytest.approx(slope, rel=1e-6, abs=1e-9)

@@ -223,3 +223,24 @@ def test_the_holding_lean_is_inside_the_polygon_and_only_where_the_lean_is_trust
             assert hold[k, 1] < 0.0  # against the push
             # On the polygon's edge (1e-12: round-off), never beyond it.
             assert float(np.max(np.abs(_DIRECTIONS @ hold[k]))) == pytest.approx(3.0 * _INSCRIBED, rel=1e-12)
+
+
+def test_the_plan_ends_at_the_handover_it_is_given() -> None:
+    # Asked to reach the gate 6 m east of the target moving west at 1.5 m/s (what the terminal hold needs in a
+    # strong crosswind), a stage at rest over the target gets there; its settled part runs along that line.
+    ref = reference(10.0, c=1.0, damping=0.0)
+    end_pos, end_vel = np.array([0.0, 6.0]), np.array([0.0, -1.5])
+    plan = LateralPlanner(STEPS, WEIGHTS).solve(
+        0.0, np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(2), ref, end_pos, end_vel
+    )
+    assert plan.ok
+    # The lean's rate limit (2 m/s^3) turns the stage onto the line late: the plan makes up for it with a
+    # little more speed and ends a little short (measured: 0.10 m/s and 0.46 m), against the 1.5 m/s and the
+    # 9 m it has travelled. Pulled to rest instead, the end would be 1.5 m/s and metres off.
+    np.testing.assert_allclose(plan.vel_m_s[-1], end_vel, atol=0.15)
+    np.testing.assert_allclose(plan.pos_m[-1], end_pos, atol=0.6)
+    # Without a handover the same stage stays put.
+    still = LateralPlanner(STEPS, WEIGHTS).solve(
+        0.0, np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(2), ref
+    )
+    np.testing.assert_allclose(still.pos_m[-1], 0.0, atol=1e-3)
