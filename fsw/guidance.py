@@ -635,16 +635,16 @@ class Guidance:
         """Per row, the horizontal force per unit mass of eq. 20's body aerodynamics on an upright stage with no
         horizontal speed, falling at `descent_m_s` through the estimated wind (N x 2). The flow meets the
         body at atan(wind / descent): near the deck it is nearly across the body, where the fits give their
-        largest coefficients (CD 3.6 and CL 2.1 at 80 deg), and the push stays at 1-2 m/s^2 in a 10-12 m/s
-        wind however slowly the stage falls. Drag acts along the flow, its horizontal share sin(angle); lift
-        across it, in the plane of axis and flow, downwind with the share cos(angle)."""
+        largest coefficients (CD 3.6 and CL 2.1 at 80 deg), and the push stays at 1.4-2.1 m/s^2 in a 10-12 m/s
+        wind (30 t falling at 2 m/s) however slowly the stage falls. Drag acts along the flow, its horizontal
+        share sin(angle); lift across it, in the plane of axis and flow, downwind with the share cos(angle)."""
         return self._crossflow(alt_m, descent_m_s, mass_kg)[0]
 
     def wind_push_slope_m_s2(self, alt_m: np.ndarray, descent_m_s: np.ndarray, mass_kg: np.ndarray) -> np.ndarray:
         """Per row, how much the wind's push grows per radian the stage leans into the wind (per unit mass):
         the flow then meets the body at a larger angle, where eq. 20's fits give more lift and drag. Near the
-        deck in a crosswind it is a fifth of the thrust's own share (by hand, 2.2 against 11.3 m/s^2 per rad
-        in a 10 m/s wind), which the axial-flow lift of `lean_effectiveness` does not see."""
+        deck in a crosswind it is a sixth of the thrust's own share (2.0 against 11.3 m/s^2 per rad, 30 t falling
+        at 2 m/s in a 10 m/s wind), which the axial-flow lift of `lean_effectiveness` does not see."""
         return self._crossflow(alt_m, descent_m_s, mass_kg)[1]
 
     def _crossflow(
