@@ -74,16 +74,20 @@ def _log_to(run_dir: Path) -> logging.Handler:
 
 @contextmanager
 def _interrupts_as_keyboard_interrupt() -> Iterator[None]:
-    """SIGTERM ends a run like Ctrl-C does: with the processes stopped and the report written."""
+    """SIGTERM ends a run like Ctrl-C does: with the processes stopped and the report written. SIGINT is set
+    here too: a process started from a shell script in the background (`&`) inherits SIGINT ignored, and
+    Python then installs no Ctrl-C handler at all (the test suite, run that way, flew on to touchdown)."""
 
     def raise_interrupt(signum: int, frame: FrameType | None) -> None:
         raise KeyboardInterrupt
 
-    previous = signal.signal(signal.SIGTERM, raise_interrupt)
+    previous_term = signal.signal(signal.SIGTERM, raise_interrupt)
+    previous_int = signal.signal(signal.SIGINT, raise_interrupt)
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        signal.signal(signal.SIGTERM, previous_term)
+        signal.signal(signal.SIGINT, previous_int)
 
 
 @contextmanager
