@@ -579,7 +579,7 @@ class Guidance:
             alt[k], descent[k], masses[k] = h + model.x_cm_m(m_k), speed, m_k
             up = self.vertical_specific_force_m_s2(h, speed, m_k)
             acting = 0.0 if (k + 0.5) * dt < unlit_s else up * m_k
-            c[k], damping[k] = self.lean_effectiveness(h + model.x_cm_m(m_k), speed, acting, up * m_k)
+            c[k], damping[k] = self.lean_effectiveness(float(alt[k]), speed, acting, up * m_k)
             damping[k] /= m_k
             lean_max[k] = math.tan(self.tilt_limit_rad(h)) * up
             lean_rate[k] = axis_rate * up
