@@ -12,7 +12,6 @@ non-finite values is refused and counted, never propagated.
 from __future__ import annotations
 
 import math
-from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -79,6 +78,10 @@ class InnovationStats:
     bad_frames: int = 0
 
 
+_EYE3 = np.eye(3)
+_EYE3.flags.writeable = False
+
+
 def _skew(v: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
@@ -90,6 +93,68 @@ def _normalised(q: Quat) -> Quat:
 
 def _finite(*vectors: Vec3) -> bool:
     return all(math.isfinite(c) for v in vectors for c in v)
+
+
+class StateHistory:
+    """The last `length` estimates (time, position, velocity, attitude), for measurements whose time of validity
+    is in the past. A ring of arrays rather than a list of records: a correction moves every stored estimate at
+    once (it was a Python loop over a second of them, a quarter of a millisecond per update)."""
+
+    def __init__(self, length: int) -> None:
+        self._t = np.empty(length)
+        self._p = np.empty((length, 3))
+        self._v = np.empty((length, 3))
+        self._q: list[Quat] = [(1.0, 0.0, 0.0, 0.0)] * length
+        self._start = 0  # the oldest record's slot
+        self._n = 0
+
+    def __len__(self) -> int:
+        return self._n
+
+    def clear(self) -> None:
+        self._start = self._n = 0
+
+    def append(self, t_s: float, p: np.ndarray, v: np.ndarray, q: Quat) -> None:
+        """Store one estimate, dropping the oldest when full."""
+        length = len(self._t)
+        if self._n < length:
+            slot = (self._start + self._n) % length
+            self._n += 1
+        else:
+            slot = self._start
+            self._start = (self._start + 1) % length
+        self._t[slot] = t_s
+        self._p[slot] = p
+        self._v[slot] = v
+        self._q[slot] = q
+
+    def _slots(self) -> np.ndarray:
+        """Oldest first."""
+        return (self._start + np.arange(self._n)) % len(self._t)
+
+    def nearest(self, t_s: float) -> int | None:
+        """The slot of the stored estimate nearest in time (the older of two as near), or None when `t_s` is at
+        or after the newest one, or nothing is stored."""
+        if self._n == 0 or t_s >= self._t[(self._start + self._n - 1) % len(self._t)]:
+            return None
+        slots = self._slots()
+        return int(slots[int(np.argmin(np.abs(self._t[slots] - t_s)))])
+
+    def pos_vel(self, slot: int) -> tuple[np.ndarray, np.ndarray]:
+        return self._p[slot].copy(), self._v[slot].copy()
+
+    def attitude(self, slot: int) -> Quat:
+        return self._q[slot]
+
+    def correct(self, dp: np.ndarray, dv: np.ndarray) -> None:
+        """Every stored estimate takes the filter's correction."""
+        slots = self._slots()
+        self._p[slots] += dp
+        self._v[slots] += dv
+
+    def records(self) -> list[tuple[float, np.ndarray, np.ndarray, Quat]]:
+        """Oldest first, as copies."""
+        return [(float(self._t[i]), self._p[i].copy(), self._v[i].copy(), self._q[i]) for i in self._slots()]
 
 
 class Ekf:
@@ -121,8 +186,8 @@ class Ekf:
         self.t_s = 0.0
         self.initialised = False
         self.stats = InnovationStats()
-        self._history: deque[tuple[float, np.ndarray, np.ndarray, Quat]] = deque()  # t, p, v, q
-        self._history_len = max(2, round(HISTORY_S / dt))
+        self._history = StateHistory(max(2, round(HISTORY_S / dt)))
+        self._static_F, self._static_dt = np.eye(N_ERR), math.nan
         self._gps_rejected_since: float | None = None
         self._last_gps_accept_s: float | None = None
 
@@ -173,12 +238,10 @@ class Ekf:
         self.p = self.p + self.v * dt + 0.5 * acc_ned * dt * dt
         self.v = self.v + acc_ned * dt
         self.q = _normalised(quat_multiply(self.q, quat_from_rotation_vector(w_b * dt)))
-        F = np.eye(N_ERR)
-        F[DP, DV] = np.eye(3) * dt
+        F = self._static_transition(dt).copy()
         F[DV, DTH] = -R @ _skew(a_b) * dt
         F[DV, DBA] = -R * dt
-        F[DTH, DTH] = np.eye(3) - _skew(w_b) * dt
-        F[DTH, DBG] = -np.eye(3) * dt
+        F[DTH, DTH] = _EYE3 - _skew(w_b) * dt
         P = F @ self.P @ F.T + self._q_diag
         # A sample per frame misses how the specific force moved within the frame: about half the change
         # since the last sample, per axis (an engine lighting is tens of m/s^2 in a few frames).
@@ -188,25 +251,30 @@ class Ekf:
         self.omega_b = w_b
         self.specific_force_b = a_b
         self.t_s = imu.t_s
-        self._history.append((imu.t_s, self.p.copy(), self.v.copy(), self.q))
-        while len(self._history) > self._history_len:
-            self._history.popleft()
+        self._history.append(imu.t_s, self.p, self.v, self.q)
         return True
+
+    def _static_transition(self, dt: float) -> np.ndarray:
+        """The error-state transition's blocks that depend on the step alone (kept: building them each frame
+        was a third of the propagation)."""
+        if self._static_dt != dt:
+            F = np.eye(N_ERR)
+            F[DP, DV] = _EYE3 * dt
+            F[DTH, DBG] = -_EYE3 * dt
+            self._static_F, self._static_dt = F, dt
+        return self._static_F
 
     def _at(self, t_s: float) -> tuple[np.ndarray, np.ndarray]:
         """Position and velocity estimate at an earlier time of validity (nearest stored sample)."""
-        if not self._history or t_s >= self._history[-1][0]:
-            return self.p, self.v
-        best = min(self._history, key=lambda item: abs(item[0] - t_s))
-        return best[1], best[2]
+        slot = self._history.nearest(t_s)
+        return (self.p, self.v) if slot is None else self._history.pos_vel(slot)
 
     def attitude_at(self, t_s: float) -> Quat:
         """The attitude estimate at an earlier time of validity (nearest stored sample): a delayed radar range
         is turned into height with the tilt it was measured at (0.3 deg of lean in its 50 ms is 0.45 m at
         500 m)."""
-        if not self._history or t_s >= self._history[-1][0]:
-            return self.q
-        return min(self._history, key=lambda item: abs(item[0] - t_s))[3]
+        slot = self._history.nearest(t_s)
+        return self.q if slot is None else self._history.attitude(slot)
 
     # --- correction -----------------------------------------------------------------------------------
     def _update(self, kind: str, nu: np.ndarray, H: np.ndarray, R: np.ndarray) -> tuple[bool, float]:
@@ -225,9 +293,7 @@ class Ekf:
         self.v = self.v + dx[DV]
         # The stored past estimates take the same correction, or a delayed measurement would keep seeing
         # errors that have already been fixed.
-        for _, p_then, v_then, _ in self._history:
-            p_then += dx[DP]
-            v_then += dx[DV]
+        self._history.correct(dx[DP], dx[DV])
         self.q = _normalised(quat_multiply(self.q, quat_from_rotation_vector(dx[DTH])))
         self.ba = self.ba + dx[DBA]
         self.bg = self.bg + dx[DBG]

@@ -147,7 +147,7 @@ class Prediction:
     ignition: Impact | None  # where the landing burn will light on the way (None: not before the deck)
 
 
-IgnitionMargin = Callable[[np.ndarray, np.ndarray], float]  # (pos, vel) -> > 0 once the burn is due
+IgnitionMargin = Callable[[float, float], float]  # (pos down, vel down) -> > 0 once the burn is due
 
 
 def impact_coast(
@@ -161,43 +161,53 @@ def impact_coast(
     """Where, how fast and in how long a coasting stage meets the deck, and the state at which the landing
     burn lights on the way (the first step where `ignition_margin` turns positive, interpolated): point mass,
     gravity and the axial drag of an engines-first stage in the FSW's exponential atmosphere, scaled by what
-    the accelerometers measured. Heun's method; a few hundred steps, IMPACT_SLICE_STEPS a slice."""
+    the accelerometers measured. Heun's method; a few hundred steps, IMPACT_SLICE_STEPS a slice. In plain
+    floats, not arrays: numpy's per-call cost on 3-vectors was four fifths of a slice."""
     cd_area = model.drag_area_m2(fins_out)
     k = 0.5 * drag_scale * cd_area / nav.mass_kg
-    p = nav.pos_ned_m.astype(float).copy()
-    v = nav.vel_ned_m_s.astype(float).copy()
+    pn, pe, pd = (float(x) for x in nav.pos_ned_m)
+    vn, ve, vd = (float(x) for x in nav.vel_ned_m_s)
     ignition: Impact | None = None
-    margin = ignition_margin(p, v) if ignition_margin is not None else -math.inf
+    margin = ignition_margin(pd, vd) if ignition_margin is not None else -math.inf
     if margin > 0.0:
-        ignition = Impact(p.copy(), v.copy(), 0.0)
+        ignition = Impact(np.array((pn, pe, pd)), np.array((vn, ve, vd)), 0.0)
 
-    def accel(p_: np.ndarray, v_: np.ndarray) -> np.ndarray:
-        alt = -float(p_[2])
-        speed = math.sqrt(float(v_ @ v_))
-        drag = -k * air_density_kg_m3(alt) * speed * v_
-        return drag + np.array([0.0, 0.0, model.gravity_m_s2(alt)])
+    def accel(pd_: float, vn_: float, ve_: float, vd_: float) -> tuple[float, float, float]:
+        alt = -pd_
+        drag = -k * air_density_kg_m3(alt) * math.sqrt(vn_ * vn_ + ve_ * ve_ + vd_ * vd_)
+        return drag * vn_, drag * ve_, drag * vd_ + model.gravity_m_s2(alt)
+
+    def between(share: float, t_s: float, nxt: tuple[float, ...]) -> Impact:
+        now = (pn, pe, pd, vn, ve, vd)
+        mixed = [a + (b - a) * share for a, b in zip(now, nxt, strict=True)]
+        return Impact(np.array(mixed[:3]), np.array(mixed[3:]), t_s)
 
     for step in range(4000):
         if step and step % IMPACT_SLICE_STEPS == 0:
             yield
-        a0 = accel(p, v)
-        p1, v1 = p + v * dt_s, v + a0 * dt_s
-        a1 = accel(p1, v1)
-        p_next = p + 0.5 * (v + v1) * dt_s
-        v_next = v + 0.5 * (a0 + a1) * dt_s
+        an0, ae0, ad0 = accel(pd, vn, ve, vd)
+        vn1, ve1, vd1 = vn + an0 * dt_s, ve + ae0 * dt_s, vd + ad0 * dt_s
+        an1, ae1, ad1 = accel(pd + vd * dt_s, vn1, ve1, vd1)
+        nxt = (
+            pn + 0.5 * (vn + vn1) * dt_s,
+            pe + 0.5 * (ve + ve1) * dt_s,
+            pd + 0.5 * (vd + vd1) * dt_s,
+            vn + 0.5 * (an0 + an1) * dt_s,
+            ve + 0.5 * (ae0 + ae1) * dt_s,
+            vd + 0.5 * (ad0 + ad1) * dt_s,
+        )
         if ignition is None and ignition_margin is not None:
-            margin_next = ignition_margin(p_next, v_next)
+            margin_next = ignition_margin(nxt[2], nxt[5])
             if margin_next > 0.0:
                 share = margin / (margin - margin_next) if margin < margin_next else 1.0
                 share = min(max(share, 0.0), 1.0)
-                ignition = Impact(p + (p_next - p) * share, v + (v_next - v) * share, (step + share) * dt_s)
+                ignition = between(share, (step + share) * dt_s, nxt)
             margin = margin_next
-        if p_next[2] >= 0.0:
-            fraction = -p[2] / (p_next[2] - p[2]) if p_next[2] != p[2] else 1.0
-            impact = Impact(p + (p_next - p) * fraction, v + (v_next - v) * fraction, (step + fraction) * dt_s)
-            return Prediction(impact, ignition)
-        p, v = p_next, v_next
-    return Prediction(Impact(p, v, 4000 * dt_s), ignition)
+        if nxt[2] >= 0.0:
+            fraction = -pd / (nxt[2] - pd) if nxt[2] != pd else 1.0
+            return Prediction(between(fraction, (step + fraction) * dt_s, nxt), ignition)
+        pn, pe, pd, vn, ve, vd = nxt
+    return Prediction(Impact(np.array((pn, pe, pd)), np.array((vn, ve, vd)), 4000 * dt_s), ignition)
 
 
 @dataclass(frozen=True, slots=True)
@@ -216,45 +226,50 @@ def steering_coasts(
     """Three coasts side by side, as in `impact_coast`: the free one, one pushed sideways by a constant
     acceleration and one by a ramping acceleration (the same push on both horizontal axes; each axis's own
     response is read, the cross terms being second order). Drag damps the sideways speed, so the answer is
-    not the double integrator's. STEER_SLICE_STEPS a slice."""
+    not the double integrator's. STEER_SLICE_STEPS a slice, in plain floats as `impact_coast`."""
     cd_area = model.drag_area_m2(fins_out)
     k = 0.5 * drag_scale * cd_area / nav.mass_kg
-    p = np.tile(nav.pos_ned_m.astype(float), (3, 1))
-    v = np.tile(nav.vel_ned_m_s.astype(float), (3, 1))
     steps = min(max(1, math.ceil(horizon_s / dt_s)), STEER_MAX_STEPS)
     dt = horizon_s / steps
     probe = STEER_PROBE_M_S2
-    push = np.array([[0.0, 0.0, 0.0], [probe, probe, 0.0], [probe, probe, 0.0]])
-    ramp_rows = np.array([[0.0], [0.0], [1.0]])
+    start = [float(x) for x in (*nav.pos_ned_m, *nav.vel_ned_m_s)]
+    coasts = [list(start), list(start), list(start)]  # free, constant push, ramping push: p then v, NED
 
-    def accel(p_: np.ndarray, v_: np.ndarray, t_s: float) -> np.ndarray:
-        rho = air_density_array(-p_[:, 2])
-        speed = np.sqrt(np.einsum("ij,ij->i", v_, v_))
-        g = model.gravity_array(-p_[:, 2])
-        scale = 1.0 + ramp_rows * (t_s / horizon_s - 1.0)  # 1 for the constant push, t/T for the ramp
-        a = -(k * rho * speed)[:, None] * v_ + push * scale
-        a[:, 2] += g
-        return a
+    def accel(y: list[float], push: float) -> tuple[float, float, float]:
+        alt = -y[2]
+        drag = -k * air_density_kg_m3(alt) * math.sqrt(y[3] * y[3] + y[4] * y[4] + y[5] * y[5])
+        return drag * y[3] + push, drag * y[4] + push, drag * y[5] + model.gravity_m_s2(alt)
 
     for step in range(steps):
         if step and step % STEER_SLICE_STEPS == 0:
             yield
         t = step * dt
-        a0 = accel(p, v, t)
-        p1, v1 = p + v * dt, v + a0 * dt
-        a1 = accel(p1, v1, t + dt)
-        p = p + 0.5 * (v + v1) * dt
-        v = v + 0.5 * (a0 + a1) * dt
+        for i, y in enumerate(coasts):
+            # 1 for the constant push, t/T for the ramp, at the step's start and end.
+            push0 = 0.0 if i == 0 else (probe if i == 1 else probe * (1.0 + (t / horizon_s - 1.0)))
+            push1 = 0.0 if i == 0 else (probe if i == 1 else probe * (1.0 + ((t + dt) / horizon_s - 1.0)))
+            a0 = accel(y, push0)
+            y1 = [y[0] + y[3] * dt, y[1] + y[4] * dt, y[2] + y[5] * dt]
+            y1 += [y[3] + a0[0] * dt, y[4] + a0[1] * dt, y[5] + a0[2] * dt]
+            a1 = accel(y1, push1)
+            y[:3] = [y[j] + 0.5 * (y[3 + j] + y1[3 + j]) * dt for j in range(3)]
+            y[3:] = [y[3 + j] + 0.5 * (a0[j] + a1[j]) * dt for j in range(3)]
+    free, constant, ramp = coasts
     response = (
         np.array(
             [
-                [(p[1, :2] - p[0, :2]).mean(), (p[2, :2] - p[0, :2]).mean()],
-                [(v[1, :2] - v[0, :2]).mean(), (v[2, :2] - v[0, :2]).mean()],
+                [_mean_pair(constant, free, 0), _mean_pair(ramp, free, 0)],
+                [_mean_pair(constant, free, 3), _mean_pair(ramp, free, 3)],
             ]
         )
         / STEER_PROBE_M_S2
     )
-    return Steering(p[0].copy(), v[0].copy(), response)
+    return Steering(np.array(free[:3]), np.array(free[3:]), response)
+
+
+def _mean_pair(pushed: list[float], free: list[float], at: int) -> float:
+    """The mean over the two horizontal axes of a pushed coast's lead over the free one (from index `at`)."""
+    return 0.5 * ((pushed[at] - free[at]) + (pushed[at + 1] - free[at + 1]))
 
 
 def along_track(heading_rad: float, horizontal: np.ndarray) -> float:
@@ -316,10 +331,10 @@ class Guidance:
             self.burn.update_curve(nav)
             yield
 
-        def margin(p_: np.ndarray, v_: np.ndarray) -> float:
-            if -float(p_[2]) > ceiling_m:
+        def margin(pos_down_m: float, vel_down_m_s: float) -> float:
+            if -pos_down_m > ceiling_m:
                 return -1.0  # the sequencer never lights the burn up there
-            return self._ignition_margin_m_s(-float(p_[2]) - x_cm, float(v_[2]), mass)
+            return self._ignition_margin_m_s(-pos_down_m - x_cm, vel_down_m_s, mass)
 
         prediction = yield from impact_coast(
             self.model, nav, fins_out, drag_scale=self.drag_scale, ignition_margin=margin if steer else None

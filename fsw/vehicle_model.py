@@ -31,6 +31,10 @@ _DENSITY_KG_M3 = (
     0.0001632, 8.283e-05, 3.992e-05, 1.846e-05, 6.958e-06,
 )  # fmt: skip
 _LOG_DENSITY = tuple(math.log(r) for r in _DENSITY_KG_M3)
+_LOG_SLOPE = tuple(
+    (_LOG_DENSITY[i + 1] - _LOG_DENSITY[i]) / (_DENSITY_ALT_M[i + 1] - _DENSITY_ALT_M[i])
+    for i in range(len(_DENSITY_ALT_M) - 1)
+)
 # Above the table: the top layers' scale height.
 _TOP_SCALE_HEIGHT_M = (_DENSITY_ALT_M[-1] - _DENSITY_ALT_M[-2]) / (_LOG_DENSITY[-2] - _LOG_DENSITY[-1])
 # Speed of sound against altitude (m, m/s): the standard atmosphere's shape, coarsely.
@@ -45,9 +49,8 @@ def air_density_kg_m3(alt_m: float) -> float:
         slope = (_LOG_DENSITY[0] - _LOG_DENSITY[1]) / _DENSITY_ALT_M[1]
         return math.exp(_LOG_DENSITY[0] + slope * min(-alt_m, 500.0))
     i = bisect.bisect_right(_DENSITY_ALT_M, alt_m) - 1
-    x0, x1 = _DENSITY_ALT_M[i], _DENSITY_ALT_M[i + 1]
-    share = (alt_m - x0) / (x1 - x0)
-    return math.exp(_LOG_DENSITY[i] + (_LOG_DENSITY[i + 1] - _LOG_DENSITY[i]) * share)
+    # np.interp's own formula, so that `air_density_array` gives the same to the bit.
+    return math.exp(_LOG_SLOPE[i] * (alt_m - _DENSITY_ALT_M[i]) + _LOG_DENSITY[i])
 
 
 _DENSITY_ALT_ARRAY = np.array(_DENSITY_ALT_M)

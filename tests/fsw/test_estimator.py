@@ -10,11 +10,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.stats import chi2
 
 from booster.frames import Quat, quat_from_euler_rad, quat_multiply, rotation_matrix
 from booster.mission import Mission
-from fsw.estimator import EST_GPS_GLITCH, GPS_RESET_AFTER_S, Ekf, GpsReading, ImuReading
+from fsw.estimator import EST_GPS_GLITCH, GPS_RESET_AFTER_S, Ekf, GpsReading, ImuReading, StateHistory
 from fsw.vehicle_model import VehicleModel
 from tests.conftest import make_mission
 
@@ -216,13 +218,13 @@ def filter_state(ekf: Ekf) -> tuple[object, ...]:
         ekf.t_s,
         ekf.omega_b.copy(),
         ekf.specific_force_b.copy(),
-        [(t, p.copy(), v.copy(), q) for t, p, v, q in ekf._history],
+        ekf._history.records(),
     )
 
 
 def assert_same_state(a: tuple[object, ...], b: tuple[object, ...]) -> None:
     for x, y in zip(a[:-1], b[:-1], strict=True):
-        np.testing.assert_array_equal(x, y)  # type: ignore[arg-type]
+        np.testing.assert_array_equal(x, y)
     history_a, history_b = a[-1], b[-1]
     assert isinstance(history_a, list) and isinstance(history_b, list)
     assert len(history_a) == len(history_b)
@@ -329,3 +331,66 @@ def test_the_attitude_at_a_delayed_reading_is_the_one_it_was_measured_at() -> No
     assert ekf.attitude_at(ekf.t_s + 1.0) == ekf.q  # the future is the present estimate
     turned = 2.0 * math.degrees(math.acos(min(1.0, abs(float(np.dot(q_then, ekf.q))))))
     assert math.isclose(turned, 0.3, rel_tol=1e-6)
+
+
+# ======================================== the state history ================================================
+@settings(max_examples=60, deadline=None)
+@given(
+    length=st.integers(2, 12),
+    steps=st.lists(
+        st.one_of(
+            st.tuples(st.just("append"), st.floats(-50.0, 50.0)),
+            st.tuples(st.just("correct"), st.floats(-5.0, 5.0)),
+            st.tuples(st.just("nearest"), st.floats(-1.0, 40.0)),
+        ),
+        max_size=60,
+    ),
+)
+def test_the_history_ring_is_the_list_it_replaced(length: int, steps: list[tuple[str, float]]) -> None:
+    """Against the plain list of records it replaced, over any interleaving of appends (times 0.5 s apart),
+    corrections and lookups: the same records, oldest first, the same nearest one (the older of two as near,
+    none at or after the newest), and corrections reaching every stored record and nothing else. Exact: the
+    ring does the same arithmetic."""
+    ring = StateHistory(length)
+    model: list[tuple[float, np.ndarray, np.ndarray, tuple[float, float, float, float]]] = []
+    t = 0.0
+    for kind, value in steps:
+        if kind == "append":
+            p, v, q = np.array([value, 1.0, -value]), np.array([2.0 * value, 0.0, 3.0]), (1.0, value, 0.0, 0.0)
+            ring.append(t, p, v, q)
+            model.append((t, p.copy(), v.copy(), q))
+            del model[:-length]
+            t += 0.5
+        elif kind == "correct":
+            dp, dv = np.array([value, -value, 0.5]), np.array([0.0, value, value])
+            ring.correct(dp, dv)
+            for _, p_then, v_then, _ in model:
+                p_then += dp
+                v_then += dv
+        else:
+            slot = ring.nearest(value)
+            if not model or value >= model[-1][0]:
+                assert slot is None
+            else:
+                best = min(model, key=lambda record: abs(record[0] - value))
+                assert slot is not None
+                np.testing.assert_array_equal(ring.pos_vel(slot)[0], best[1])
+                np.testing.assert_array_equal(ring.pos_vel(slot)[1], best[2])
+                assert ring.attitude(slot) == best[3]
+        assert len(ring) == len(model)
+    for (ta, pa, va, qa), (tb, pb, vb, qb) in zip(ring.records(), model, strict=True):
+        assert ta == tb and qa == qb
+        np.testing.assert_array_equal(pa, pb)
+        np.testing.assert_array_equal(va, vb)
+    ring.clear()
+    assert len(ring) == 0 and ring.nearest(-1.0) is None
+
+
+def test_the_history_keeps_the_newest_and_prefers_the_older_of_two_as_near() -> None:
+    ring = StateHistory(3)
+    for k in range(5):  # 0.0 .. 2.0 s: the first two are dropped
+        ring.append(0.5 * k, np.full(3, float(k)), np.zeros(3), (1.0, 0.0, 0.0, 0.0))
+    assert [record[0] for record in ring.records()] == [1.0, 1.5, 2.0]
+    slot = ring.nearest(1.25)  # as near to 1.0 as to 1.5
+    assert slot is not None and ring.pos_vel(slot)[0][0] == 2.0
+    assert ring.nearest(2.0) is None  # the newest: the filter's own estimate serves

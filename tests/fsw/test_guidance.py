@@ -86,7 +86,7 @@ def test_ignition_is_found_where_the_margin_turns_positive() -> None:
     and 500 m, to the interpolation of a 0.5 s step (a few tenths of a percent)."""
     start = nav(1000.0)
     g = MODEL.gravity_m_s2(750.0)
-    prediction = predict(MODEL, start, True, drag_scale=0.0, ignition_margin=lambda p, v: 500.0 + float(p[2]))
+    prediction = predict(MODEL, start, True, drag_scale=0.0, ignition_margin=lambda p_down, _: 500.0 + p_down)
     assert prediction.ignition is not None
     assert math.isclose(prediction.ignition.time_to_go_s, math.sqrt(2.0 * 500.0 / g), rel_tol=5e-3)
     assert math.isclose(-float(prediction.ignition.pos_ned_m[2]), 500.0, abs_tol=2.0)
@@ -125,6 +125,14 @@ def test_the_prediction_sliced_over_frames_is_the_prediction_at_once() -> None:
 def test_density_table_follows_the_standard_atmosphere(alt_m: float) -> None:
     """Log-linear between the table's heights: within 1.6 % of the plant's US76 everywhere below 86 km."""
     assert abs(air_density_kg_m3(alt_m) / us76(alt_m).density_kg_m3 - 1.0) < 0.016
+
+
+@settings(max_examples=200, deadline=None)
+@given(alt_m=st.floats(-1_000.0, 150_000.0))
+def test_the_density_of_one_altitude_is_the_arrays_to_the_bit(alt_m: float) -> None:
+    """The predictor's coasts take the scalar density, the landing burn's nodes the array one: the same
+    interpolation, so they cannot disagree by a rounding (below the deck, in the table, above it)."""
+    assert air_density_kg_m3(alt_m) == float(air_density_array(np.array([alt_m]))[0])
 
 
 @settings(max_examples=100, deadline=None)
