@@ -203,6 +203,13 @@ NAMED_VALUES: Final[dict[str, str]] = {
     "inno_gps": "GPS position innovation test ratio",
     "inno_radar": "radar altimeter innovation test ratio",
     "inno_mag": "magnetometer innovation test ratio",
+    # The landing burn's sideways budget: what the air does against what the lean does (north, east).
+    "wind_n": "estimated wind towards the north, m/s (measured across the stage's axis)",
+    "wind_e": "estimated wind towards the east, m/s",
+    "push_n": "sideways specific force the landing burn's model misses (wind, mostly), north, m/s^2",
+    "push_e": "the same, east, m/s^2",
+    "lean_n": "landing burn: thrust's horizontal specific force commanded, north, m/s^2",
+    "lean_e": "the same, east, m/s^2",
 }
 MAV_TYPE_ROCKET: Final = 9
 MAV_AUTOPILOT_GENERIC: Final = 0

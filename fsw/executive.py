@@ -320,7 +320,7 @@ class Executive:
         stats = ekf.stats
         sig_h, sig_v = ekf.pos_sigma_m if ekf.initialised else (math.inf, math.inf)
         exec_s = self.stats.exec_s[-1] if self.stats.exec_s else 0.0
-        out = fsw.out
+        out, guidance = fsw.out, fsw.guidance
         named = (
             ("mach", out.mach),
             ("qbar_pa", out.dynamic_pressure_pa),
@@ -336,6 +336,9 @@ class Executive:
             ("inno_gps", stats.gps_pos),
             ("inno_radar", stats.radar),
             ("inno_mag", stats.mag),
+            *zip(("wind_n", "wind_e"), (float(w) for w in guidance.wind.wind_ne_m_s), strict=True),
+            *zip(("push_n", "push_e"), (float(d) for d in guidance.lateral_disturbance_m_s2), strict=True),
+            *zip(("lean_n", "lean_e"), (float(a) for a in guidance.lean_accel_m_s2), strict=True),
         )
         omega = ekf.omega_b
         return Telemetry(

@@ -312,6 +312,16 @@ class Guidance:
     def three_d(self) -> bool:
         return self.params["GDN_PDG"] >= 0.5
 
+    @property
+    def lateral_disturbance_m_s2(self) -> np.ndarray:
+        """The landing burn's measured sideways push beyond its model (north, east), for telemetry."""
+        return self._lateral_disturbance.copy()
+
+    @property
+    def lean_accel_m_s2(self) -> np.ndarray:
+        """The thrust's horizontal specific force the landing burn commanded last (north, east)."""
+        return self._lean_accel.copy()
+
     def update_impact(self, nav: NavState, fins_out: bool, steer: bool = True) -> np.ndarray:
         """`impact_job` at once; the new coasting impact."""
         run_to_end(self.impact_job(nav, fins_out, steer))

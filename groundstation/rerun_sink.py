@@ -44,6 +44,8 @@ PANELS = (
     ("attitude and body rates (deg, deg/s)", "attitude"),
     ("predicted miss (m)", "guidance"),
     ("unallocated pitch moment (N m)", "allocation"),
+    ("wind estimate (m/s)", "wind"),
+    ("landing burn: push and lean (m/s^2)", "sideways"),
 )
 
 _SEVERITY_LEVEL = {

@@ -233,6 +233,12 @@ NAMED_SERIES: Final[Mapping[str, str]] = {
     "inno_gps": "estimator/innovation_gps",
     "inno_radar": "estimator/innovation_radar",
     "inno_mag": "estimator/innovation_mag",
+    "wind_n": "wind/estimate_north_m_s",
+    "wind_e": "wind/estimate_east_m_s",
+    "push_n": "sideways/push_north_m_s2",
+    "push_e": "sideways/push_east_m_s2",
+    "lean_n": "sideways/lean_north_m_s2",
+    "lean_e": "sideways/lean_east_m_s2",
 }
 assert set(NAMED_SERIES) == set(p.NAMED_VALUES), "every named value the FSW streams has a series"
 

@@ -233,6 +233,17 @@ def test_fly_terminal_descent(tmp_path: Path) -> None:
               "/series/loop/exec_ms", "/series/estimator/innovation_gps", "/series/cold_gas/1_z"}  # fmt: skip
     assert wanted <= entities, wanted - entities
     assert len(RrdReader(rrd).blueprints()) == 1
+    # The landing burn's sideways budget is in the recording: the wind estimate blows where the mission's
+    # westerlies do (towards the east, 4-8 m/s below 2 km, gusts low-passed), and the burn leans, within the
+    # 15 deg limit of a thrust-to-weight under 4 (39 m/s^2 on the dry stage).
+    wind_e = rrd_series(rrd, "/series/wind/estimate_east_m_s")
+    wind_n = rrd_series(rrd, "/series/wind/estimate_north_m_s")
+    last = max(wind_e)  # the newest sample
+    assert 1.0 < wind_e[last] < 20.0 and abs(wind_n[last]) < 0.75 * wind_e[last]
+    lean = [math.hypot(n, e) for n, e in zip(
+        rrd_series(rrd, "/series/sideways/lean_north_m_s2").values(),
+        rrd_series(rrd, "/series/sideways/lean_east_m_s2").values(), strict=True)]  # fmt: skip
+    assert 0.05 < max(lean) < math.tan(math.radians(15.0)) * 39.0
 
 
 def test_fly_f9_downrange(tmp_path: Path) -> None:
