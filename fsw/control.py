@@ -129,26 +129,30 @@ class DisturbanceObserver:
 
 def pointing_error_b(q: Quat, x_des_ned: Vec3) -> tuple[np.ndarray, float]:
     """Rotation (body axes, rad) that takes the stage axis onto x_des, and its angle."""
-    R = np.array(rotation_matrix(q))
-    d = R.T @ np.array(x_des_ned)
-    d /= np.linalg.norm(d)
-    axis = np.array([0.0, -d[2], d[1]])  # x_b cross d
-    s = float(np.linalg.norm(axis))
-    angle = math.atan2(s, float(d[0]))
+    r0, r1, r2 = rotation_matrix(q)
+    xn, xe, xd = float(x_des_ned[0]), float(x_des_ned[1]), float(x_des_ned[2])
+    # d = R^T x_des, normalised (in floats: numpy's per-call cost on 3-vectors was most of the controller's)
+    dx = r0[0] * xn + r1[0] * xe + r2[0] * xd
+    dy = r0[1] * xn + r1[1] * xe + r2[1] * xd
+    dz = r0[2] * xn + r1[2] * xe + r2[2] * xd
+    size = math.sqrt(dx * dx + dy * dy + dz * dz)
+    dx, dy, dz = dx / size, dy / size, dz / size
+    s = math.sqrt(dz * dz + dy * dy)  # |x_b cross d|, the axis being (0, -dz, dy)
+    angle = math.atan2(s, dx)
     if s < 1e-9:
         # Aligned, or exactly opposite: then any axis will do; pitch is the one the flip uses.
-        return (np.array([0.0, angle, 0.0]) if d[0] < 0.0 else np.zeros(3)), angle
-    return axis / s * angle, angle
+        return (np.array([0.0, angle, 0.0]) if dx < 0.0 else np.zeros(3)), angle
+    return np.array([0.0 / s * angle, -dz / s * angle, dy / s * angle]), angle
 
 
 class AttitudeController:
     def __init__(self, gains: AttitudeGains) -> None:
         self.gains = gains
-        self._integral = np.zeros(3)
+        self._integral: tuple[float, ...] = (0.0, 0.0, 0.0)
         self.rejected = 0
 
     def reset(self) -> None:
-        self._integral = np.zeros(3)
+        self._integral = (0.0, 0.0, 0.0)
 
     def update(
         self,
@@ -159,34 +163,38 @@ class AttitudeController:
         accel_limit_rad_s2: tuple[float, float, float],
         dt: float,
     ) -> AttitudeOutput:
-        inputs = np.array([*q, *omega_b_rad_s, *x_des_ned, *inertia_kg_m2, *accel_limit_rad_s2, dt])
-        if not _finite(inputs) or dt <= 0.0 or np.linalg.norm(x_des_ned) < 1e-9:
+        # Per axis in floats, as pointing_error_b.
+        w = (float(omega_b_rad_s[0]), float(omega_b_rad_s[1]), float(omega_b_rad_s[2]))
+        inputs = (*q, *w, *x_des_ned, *inertia_kg_m2, *accel_limit_rad_s2, dt)
+        x_size = math.sqrt(sum(float(c) * float(c) for c in x_des_ned))
+        if not all(math.isfinite(v) for v in inputs) or dt <= 0.0 or x_size < 1e-9:
             self.rejected += 1
             return AttitudeOutput((0.0, 0.0, 0.0), math.nan, (0.0, 0.0, 0.0), False)
         g = self.gains
         theta, angle = pointing_error_b(q, x_des_ned)
-        rate_cmd = np.zeros(3)
+        rate_cmd = [0.0, 0.0, 0.0]
         for axis in (1, 2):
             err = float(theta[axis])
             # Never ask for a rate the available authority could not stop within the remaining angle.
             stop = math.sqrt(2.0 * g.stop_margin * max(accel_limit_rad_s2[axis], 1e-9) * abs(err))
             rate_cmd[axis] = math.copysign(min(g.kp_per_s * abs(err), stop, g.rate_max_rad_s), err)
-        rate_err = rate_cmd - omega_b_rad_s
-        rate_err[0] = 0.0
+        rate_err = (0.0, rate_cmd[1] - w[1], rate_cmd[2] - w[2])
         # Anti-windup: the integral term alone never exceeds i_max, nor half of what the actuators can do on
         # that axis (an integrator wound past the authority keeps pushing long after the error has turned).
         if g.ki_per_s2 > 0.0:
-            bound = np.minimum(g.i_max_rad_s2, 0.5 * np.array(accel_limit_rad_s2)) / g.ki_per_s2
-            self._integral = np.clip(self._integral + rate_err * dt, -bound, bound)
+            bounds = [min(g.i_max_rad_s2, 0.5 * float(a)) / g.ki_per_s2 for a in accel_limit_rad_s2]
+            self._integral = tuple(
+                min(max(i + e * dt, -b), b) for i, e, b in zip(self._integral, rate_err, bounds, strict=True)
+            )
         else:
-            self._integral = np.zeros(3)
-        alpha = g.kr_per_s * rate_err + g.ki_per_s2 * self._integral
-        alpha[0] = -g.roll_kd_per_s * float(omega_b_rad_s[0])
-        inertia = np.array(inertia_kg_m2)
-        moment = inertia * alpha + cross3(omega_b_rad_s, inertia * omega_b_rad_s)
-        return AttitudeOutput(
-            (float(moment[0]), float(moment[1]), float(moment[2])),
-            angle,
-            (float(rate_cmd[0]), float(rate_cmd[1]), float(rate_cmd[2])),
-            True,
+            self._integral = (0.0, 0.0, 0.0)
+        alpha = [g.kr_per_s * e + g.ki_per_s2 * i for e, i in zip(rate_err, self._integral, strict=True)]
+        alpha[0] = -g.roll_kd_per_s * w[0]
+        ix, iy, iz = (float(i) for i in inertia_kg_m2)
+        hx, hy, hz = ix * w[0], iy * w[1], iz * w[2]  # I omega
+        moment = (
+            ix * alpha[0] + (w[1] * hz - w[2] * hy),
+            iy * alpha[1] + (w[2] * hx - w[0] * hz),
+            iz * alpha[2] + (w[0] * hy - w[1] * hx),
         )
+        return AttitudeOutput(moment, angle, (rate_cmd[0], rate_cmd[1], rate_cmd[2]), True)
