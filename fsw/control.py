@@ -142,7 +142,7 @@ def pointing_error_b(q: Quat, x_des_ned: Vec3) -> tuple[np.ndarray, float]:
     if s < 1e-9:
         # Aligned, or exactly opposite: then any axis will do; pitch is the one the flip uses.
         return (np.array([0.0, angle, 0.0]) if dx < 0.0 else np.zeros(3)), angle
-    return np.array([0.0 / s * angle, -dz / s * angle, dy / s * angle]), angle
+    return np.array([0.0, -dz / s * angle, dy / s * angle]), angle
 
 
 class AttitudeController:

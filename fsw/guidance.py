@@ -244,10 +244,9 @@ def steering_coasts(
         if step and step % STEER_SLICE_STEPS == 0:
             yield
         t = step * dt
-        for i, y in enumerate(coasts):
-            # 1 for the constant push, t/T for the ramp, at the step's start and end.
-            push0 = 0.0 if i == 0 else (probe if i == 1 else probe * (1.0 + (t / horizon_s - 1.0)))
-            push1 = 0.0 if i == 0 else (probe if i == 1 else probe * (1.0 + ((t + dt) / horizon_s - 1.0)))
+        # The pushes at the step's start and end: none, the constant one, the ramp at t/T.
+        pushes = ((0.0, 0.0), (probe, probe), (probe * t / horizon_s, probe * (t + dt) / horizon_s))
+        for y, (push0, push1) in zip(coasts, pushes, strict=True):
             a0 = accel(y, push0)
             y1 = [y[0] + y[3] * dt, y[1] + y[4] * dt, y[2] + y[5] * dt]
             y1 += [y[3] + a0[0] * dt, y[4] + a0[1] * dt, y[5] + a0[2] * dt]
