@@ -22,6 +22,7 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
+from fsw.osqp_session import OsqpSession
 from fsw.vehicle_model import FINS, VehicleModel
 
 _SOLVED = frozenset({int(osqp.SolverStatus.OSQP_SOLVED), int(osqp.SolverStatus.OSQP_SOLVED_INACCURATE)})
@@ -58,6 +59,11 @@ class Effectiveness:
     rate_per_s: np.ndarray  # (N_U,) normalised rate limit
 
 
+# The fins' normal directions (e_n_y, e_n_z), for their four columns of B at once.
+_FIN_N_Y = tuple(fin.e_n[0] for fin in FINS)
+_FIN_N_Z = tuple(fin.e_n[1] for fin in FINS)
+
+
 def effectiveness(model: VehicleModel, fc: FlightCondition) -> Effectiveness:
     B = np.zeros((3, N_U))
     available = np.zeros(N_U, dtype=bool)
@@ -74,10 +80,14 @@ def effectiveness(model: VehicleModel, fc: FlightCondition) -> Effectiveness:
     ):
         per_rad = fc.dynamic_pressure_pa * model.fin_area_m2 * model.fin_slope_per_rad(fc.mach) * fc.flow_sign
         d = model.fin_x_m - fc.x_cm_m
-        r = model.fin_r_m
-        for i, fin in enumerate(FINS):
-            n_y, n_z = fin.e_n
-            B[:, 2 + i] = per_rad * model.fin_max_rad * np.array([r, -d * n_z, d * n_y])
+        per_unit = per_rad * model.fin_max_rad
+        # Fin i's column: per_unit (r, -d n_z, d n_y), the moment of its normal force about the centre of mass.
+        roll = per_unit * model.fin_r_m
+        B[:, FIN] = (
+            (roll, roll, roll, roll),
+            tuple(per_unit * (-d * n_z) for n_z in _FIN_N_Z),
+            tuple(per_unit * (d * n_y) for n_y in _FIN_N_Y),
+        )
         available[FIN] = True
     if fc.cold_gas:
         t = model.gas_thrust_n
@@ -87,11 +97,16 @@ def effectiveness(model: VehicleModel, fc: FlightCondition) -> Effectiveness:
         B[:, 8] = (-r * t, -d * t, 0.0)
         B[:, 9] = (0.0, 0.0, d * t)
         available[GAS] = True
+    return Effectiveness(B=B, available=available, rate_per_s=model_rates(model))
+
+
+def model_rates(model: VehicleModel) -> np.ndarray:
+    """Each actuator's rate limit in normalised units per second."""
     rate = np.empty(N_U)
     rate[GIMBAL] = model.gimbal_rate_rad_s / model.gimbal_max_rad
     rate[FIN] = model.fin_rate_rad_s / model.fin_max_rad
     rate[GAS] = 50.0  # valves: effectively unlimited at 100 Hz
-    return Effectiveness(B=B, available=available, rate_per_s=rate)
+    return rate
 
 
 @dataclass(frozen=True, slots=True)
@@ -107,13 +122,14 @@ def _bounds(eff: Effectiveness, u_prev: np.ndarray, dt: float) -> tuple[np.ndarr
     step = eff.rate_per_s * dt
     low = np.maximum(-1.0, u_prev - step)
     high = np.minimum(1.0, u_prev + step)
-    parked = u_prev - np.clip(u_prev, -step, step)  # unavailable: back to neutral at the rate limit
+    # Unavailable: back to neutral at the rate limit (u_prev less itself clipped to the step).
+    parked = u_prev - np.minimum(np.maximum(u_prev, -step), step)
     return np.where(eff.available, low, parked), np.where(eff.available, high, parked)
 
 
 def _request(moment_n_m: np.ndarray) -> tuple[np.ndarray, bool]:
     """A non-finite request is refused: zero moment asked, and flagged."""
-    if np.all(np.isfinite(moment_n_m)):
+    if np.isfinite(moment_n_m).all():
         return moment_n_m, True
     return np.zeros(3), False
 
@@ -138,8 +154,7 @@ class QpAllocator:
         order = np.lexsort((rows, cols))  # CSC order of the upper triangle: by column, then row
         self._rows, self._cols = rows[order], cols[order]
         pattern = sp.csc_matrix((np.ones(len(self._rows)), (self._rows, self._cols)), shape=(N_U, N_U))
-        self._solver = osqp.OSQP()
-        self._solver.setup(
+        self._solver = OsqpSession(
             P=pattern,
             q=np.zeros(N_U),
             A=sp.identity(N_U, format="csc"),
@@ -155,6 +170,9 @@ class QpAllocator:
             # checks; every 10 cut a flight's 9,000 replayed solves' p99 by a sixth, about the machine's noise.
             check_termination=10,
         )
+        reg = np.full(N_U, self.w_effort + self.w_rate)
+        reg[GIMBAL] = self.w_gimbal + self.w_rate
+        self._regularisation = np.diag(reg)
         self._fallback = PinvAllocator()
         self.failures = 0
 
@@ -162,22 +180,20 @@ class QpAllocator:
         started = time.perf_counter()
         moment_n_m, valid = _request(moment_n_m)
         low, high = _bounds(eff, u_prev, dt)
-        scale = max(float(np.max(np.abs(eff.B))), 1.0)
+        scale = max(float(np.abs(eff.B).max()), 1.0)
         Bn = eff.B / scale
         mn = moment_n_m / scale
-        reg = np.full(N_U, self.w_effort + self.w_rate)
-        reg[GIMBAL] = self.w_gimbal + self.w_rate
-        H = 2.0 * (Bn.T @ Bn + np.diag(reg))
+        H = 2.0 * (Bn.T @ Bn + self._regularisation)
         f = -2.0 * (Bn.T @ mn + self.w_rate * u_prev)
         self._solver.update(Px=H[self._rows, self._cols], q=f, l=low, u=high)
-        result = self._solver.solve(raise_error=False)  # a failed solve falls back, it does not raise
-        solved = result.info.status_val in _SOLVED
-        if not solved or result.x is None or not np.all(np.isfinite(result.x)):
+        result = self._solver.solve()  # a failed solve falls back, it does not raise
+        solved = result.status_val in _SOLVED
+        if not solved or result.x is None or not np.isfinite(result.x).all():
             self.failures += 1
             fallback = self._fallback.allocate(moment_n_m, eff, u_prev, dt)
             return AllocationResult(
                 fallback.u, fallback.achieved_n_m, fallback.unallocated_n_m, time.perf_counter() - started, False
             )
-        u = np.clip(np.asarray(result.x, dtype=float), low, high)  # ADMM meets bounds to its tolerance only
+        u = np.minimum(np.maximum(result.x, low), high)  # ADMM meets bounds to its tolerance only
         achieved = eff.B @ u
         return AllocationResult(u, achieved, moment_n_m - achieved, time.perf_counter() - started, valid)

@@ -53,6 +53,7 @@ import scipy.sparse as sp
 
 from booster.frames import Quat, Vec3, rotation_matrix
 from fsw.control import cross3
+from fsw.osqp_session import OsqpSession
 
 _SOLVED = int(osqp.SolverStatus.OSQP_SOLVED)
 _SOLVED_INACCURATE = int(osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
@@ -309,8 +310,7 @@ class AttitudeMpc:
         self.nnz_P = int(P_csc.nnz)
         self.nnz_A = int(A_csc.nnz)
 
-        self._solver = osqp.OSQP()
-        self._solver.setup(
+        self._solver = OsqpSession(
             P=P_csc,
             q=np.zeros(self.n_var),
             A=A_csc,
@@ -514,26 +514,24 @@ class AttitudeMpc:
         qv[self._iv : self._iv + 3] -= 2.0 * self._w_jerk * v_prev
 
         self._solver.update(q=qv, l=lo, u=hi)
-        result = self._solver.solve(raise_error=False)
-        info = result.info
+        result = self._solver.solve()
         self.solves += 1
         x = result.x
-        accepted = (
-            (info.status_val == _SOLVED or (info.status_val == _SOLVED_INACCURATE and info.prim_res <= s.max_prim_res))
-            and info.run_time <= s.solve_budget_s
-            and x is not None
-            and bool(np.all(np.isfinite(x)))
+        solved = result.status_val == _SOLVED or (
+            result.status_val == _SOLVED_INACCURATE and result.prim_res <= s.max_prim_res
         )
+        accepted = solved and result.run_time_s <= s.solve_budget_s and x is not None and bool(np.all(np.isfinite(x)))
         pointing = float(np.linalg.norm(E[0]))
         if not accepted:
             self.fallbacks += 1
             # An unfinished iterate (late, out of iterations) is a good start for the next call; a non-finite or
             # infeasible one is not reused.
-            if info.status_val not in _UNFINISHED or x is None or not bool(np.all(np.isfinite(x))):
+            if result.status_val not in _UNFINISHED or x is None or not bool(np.all(np.isfinite(x))):
                 self._solver.warm_start(x=np.zeros(self.n_var), y=np.zeros(self.n_con))
             return MpcOutput(
-                (0.0, 0.0, 0.0), pointing, math.nan, float(info.run_time), int(info.iter), str(info.status), True, True
+                (0.0, 0.0, 0.0), pointing, math.nan, result.run_time_s, result.iterations, result.status, True, True
             )
+        assert x is not None
         # ADMM meets the bounds to its tolerance only: the moment sent is clipped exactly.
         v0 = np.clip(x[self._iv : self._iv + 3], first_lo, first_hi)
         moment = inertia * v0
@@ -545,9 +543,9 @@ class AttitudeMpc:
             (float(moment[0]), float(moment[1]), float(moment[2])),
             pointing,
             float(np.linalg.norm(self._plan_x[N - 1, _E])),
-            float(info.run_time),
-            int(info.iter),
-            str(info.status),
+            result.run_time_s,
+            result.iterations,
+            result.status,
             False,
             True,
         )

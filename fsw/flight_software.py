@@ -397,14 +397,15 @@ class FlightSoftware:
         return self._fins_commanded or self.mission.initial_state.fins_deployed
 
     def _flight_condition(self, nav: NavState, out: GuidanceOutput) -> FlightCondition:
-        R = np.array(rotation_matrix(nav.q_wxyz))
+        (r00, _, _), (r10, _, _), (r20, _, _) = rotation_matrix(nav.q_wxyz)
         # The air's speed, the wind estimate taken out: near the deck it is the wind, not the descent, that
         # blows past the fins and sets which way they work.
         wind_ne = self.guidance.wind.wind_ne_m_s
-        air_ned = nav.vel_ned_m_s - np.array((float(wind_ne[0]), float(wind_ne[1]), 0.0))
-        u_body = float(R[:, 0] @ air_ned)
+        vel = nav.vel_ned_m_s
+        air_n, air_e, air_d = float(vel[0]) - float(wind_ne[0]), float(vel[1]) - float(wind_ne[1]), float(vel[2])
+        u_body = r00 * air_n + r10 * air_e + r20 * air_d  # along the body axis: R's first column
         rho = air_density_kg_m3(nav.alt_m)
-        speed = float(np.linalg.norm(air_ned))
+        speed = math.sqrt(air_n * air_n + air_e * air_e + air_d * air_d)
         qbar = 0.5 * rho * speed * speed
         self.out.dynamic_pressure_pa = qbar
         self.out.mach = speed / speed_of_sound_m_s(nav.alt_m)
@@ -440,7 +441,7 @@ class FlightSoftware:
         fc = self._flight_condition(nav, out)
         eff = effectiveness(self.model, fc)
         inertia = self.model.inertia_kg_m2(nav.mass_kg)
-        reach = np.sum(np.abs(eff.B), axis=1)
+        reach = np.abs(eff.B).sum(axis=1)
         authority = (float(reach[0]) / inertia[0], float(reach[1]) / inertia[1], float(reach[2]) / inertia[2])
         # The PID runs every frame even when the MPC flies: it is the fallback.
         att = self.attitude.update(nav.q_wxyz, nav.omega_b_rad_s, out.x_des_ned, inertia, authority, self.frame_dt_s)

@@ -361,11 +361,10 @@ class LateralPlanner:
                 q[self._x(k, _P + i)] = -2.0 * wp * float(p_ref[i])
                 q[self._x(k, _V + i)] = -2.0 * wv * float(end_v[i])
         self._solver.update(Px=self._p_pattern.data(P), Ax=self._a_pattern.data(A), q=q, l=low, u=high)
-        result = self._solver.solve(raise_error=False)
-        info = result.info
-        if info.status_val not in _SOLVED or result.x is None or not np.all(np.isfinite(result.x)):
+        result = self._solver.solve()
+        if result.status_val not in _SOLVED or result.x is None or not np.all(np.isfinite(result.x)):
             self.failures += 1
-            return _hold(t_s, ref.dt_s, n, a_prev, str(info.status))
+            return _hold(t_s, ref.dt_s, n, a_prev, result.status)
         z = np.asarray(result.x, dtype=float)
         states = z[: self.n_x].reshape(n + 1, N_STATE)
         accel = _within_limits(z[self.n_x : self.n_x + self.n_u].reshape(n, N_INPUT), a_prev, ref)
@@ -375,9 +374,9 @@ class LateralPlanner:
             accel_m_s2=accel,
             pos_m=states[:, _P : _P + 2].copy(),
             vel_m_s=states[:, _V : _V + 2].copy(),
-            solve_time_s=float(info.run_time),
-            iterations=int(info.iter),
-            status=str(info.status),
+            solve_time_s=result.run_time_s,
+            iterations=result.iterations,
+            status=result.status,
             ok=True,
         )
 

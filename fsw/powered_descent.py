@@ -421,15 +421,14 @@ class PoweredDescentQP:
                 z0[: self.n_x] = np.asarray(guess[0], dtype=float).ravel()
                 z0[self.n_x : self.n_x + self.n_u] = np.asarray(guess[1], dtype=float).ravel()
             self._solver.warm_start(x=z0, y=np.zeros(self._n_rows))
-        result = self._solver.solve(raise_error=False)
-        info = result.info
-        failed = info.status_val not in _SOLVED or result.x is None or not np.all(np.isfinite(result.x))
+        result = self._solver.solve()
+        failed = result.status_val not in _SOLVED or result.x is None or not np.all(np.isfinite(result.x))
         # Out of iterations, the iterate is kept: the next solve, a frame or a tenth of a second on, goes on from
         # it, so each call is bounded and a hard start converges over a few. Anything else starts afresh.
-        self._restart = failed and info.status_val != _OUT_OF_ITERATIONS
+        self._restart = failed and result.status_val != _OUT_OF_ITERATIONS
         if failed:
             self.failures += 1
-            return _held(t_s, ref.dt_s, n, u_prev, str(info.status))
+            return _held(t_s, ref.dt_s, n, u_prev, result.status)
         z = np.asarray(result.x, dtype=float)
         states = z[: self.n_x].reshape(n + 1, N_STATE)
         inputs = _within_limits(z[self.n_x : self.n_x + self.n_u].reshape(n, N_INPUT), np.asarray(u_prev), ref)
@@ -438,12 +437,12 @@ class PoweredDescentQP:
             dt_s=ref.dt_s,
             inputs=inputs,
             states=states.copy(),
-            cost=float(info.obj_val),
+            cost=result.obj_val,
             end_miss=float(np.sum(z[self._e(0) : self._e(0) + N_END])),
             vertical_miss=float(z[self._e(2)] + z[self._e(5)]),
-            solve_time_s=float(info.run_time),
-            iterations=int(info.iter),
-            status=str(info.status),
+            solve_time_s=result.run_time_s,
+            iterations=result.iterations,
+            status=result.status,
             ok=True,
         )
 

@@ -6,8 +6,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import osqp
 import scipy.sparse as sp
+
+from fsw.osqp_session import OsqpSession
 
 
 class TripletPattern:
@@ -31,12 +32,11 @@ class TripletPattern:
         return values[self.permutation]
 
 
-def landing_solver(P: sp.csc_matrix, A: sp.csc_matrix, max_iter: int) -> osqp.OSQP:
+def landing_solver(P: sp.csc_matrix, A: sp.csc_matrix, max_iter: int) -> OsqpSession:
     """OSQP set up for the landing plans: warm-started (each solve updates values only), unpolished, to 1e-4:
     the plan is re-solved ten times a second, and the inputs flown are put inside the limits exactly."""
     n_rows, n_z = A.shape
-    solver = osqp.OSQP()
-    solver.setup(
+    return OsqpSession(
         P=P,
         q=np.zeros(n_z),
         A=A,
@@ -49,7 +49,6 @@ def landing_solver(P: sp.csc_matrix, A: sp.csc_matrix, max_iter: int) -> osqp.OS
         eps_rel=1e-4,
         max_iter=max_iter,
     )
-    return solver
 
 
 def phi(rate: float, t: float) -> float:
