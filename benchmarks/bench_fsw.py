@@ -75,7 +75,7 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--mission", type=Path, default=REPO / "missions" / "f9_downrange.yaml")
     parser.add_argument("--seeds", type=int, default=3)
-    parser.add_argument("--realtime-s", type=float, default=20.0, help="length of the real-time run")
+    parser.add_argument("--realtime-s", type=float, default=20.0, help="length of the real-time run (0: none)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="mission override")
     args = parser.parse_args()
     nan = float("nan")
@@ -121,6 +121,8 @@ def main() -> None:
                 f"FSW peak RSS {max(r.fsw['peak_rss_mb'] for r in runs):.0f} MB (target < 200 MB)"
             )
 
+        if args.realtime_s <= 0.0:
+            return  # no real-time run asked for
         print(f"\n== real time at 100 Hz beside the plant, {args.realtime_s:g} s of terminal_descent ==")
         limit = ("--set", f"simulation.time_limit_s={args.realtime_s}")
         run = fly(REPO / "missions" / "terminal_descent.yaml", 1, Path(tmp) / "rt", realtime=True, extra=limit)

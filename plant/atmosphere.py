@@ -51,6 +51,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Final, Literal
 
+from booster.jit import kernel, python_function
+
 __all__ = [
     "AirState",
     "AtmosphereModel",
@@ -194,6 +196,7 @@ _LAMBDA: Final = 0.01875e-3  # 1/m
 _R0_Z10: Final = _R0 + _Z10
 
 
+@kernel
 def _upper_temperature(z: float) -> float:
     """US76 kinetic temperature above 86 km; the profile is defined up to 1000 km."""
     if z <= _Z8:
@@ -249,7 +252,7 @@ def _upper_table() -> tuple[tuple[float, ...], tuple[tuple[float, float, float, 
     left: list[float] = []  # slope used by the interval ending at node i
     for i, z in enumerate(zs):
         if z >= _Z_HYDRO:
-            s = _hydrostatic_slope(z, _upper_temperature(z), ms[i])
+            s = _hydrostatic_slope(z, python_function(_upper_temperature)(z), ms[i])
             right.append(s)
             left.append(s)
             continue
@@ -279,7 +282,7 @@ def _isothermal_top() -> tuple[float, float, float, float, float]:
     s = _Z_TOP - z0
     p = math.exp(c0 + s * (c1 + s * (c2 + s * c3)))
     m = m0 + dm * s
-    t = _upper_temperature(_Z_TOP)
+    t = python_function(_upper_temperature)(_Z_TOP)  # at import: no compiling yet
     return t, m, p, p * m / (_R_STAR * t), -_G0 * m / (_R_STAR * t)
 
 
@@ -294,14 +297,32 @@ def sutherland_viscosity_pa_s(temperature_k: float) -> float:
     return _SUTH_K * temperature_k * math.sqrt(temperature_k) / (temperature_k + _C_SUTH)
 
 
-def us76(alt_geometric_m: float) -> AirState:
-    """US Standard Atmosphere 1976 at a geometric altitude in metres (-1000 m and up)."""
+@kernel
+def _bisect_right(tops: tuple[float, ...], x: float) -> int:
+    """bisect.bisect_right for the short tuples of layer tops (compiled, where bisect is not available)."""
+    lo, hi = 0, len(tops)
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if x < tops[mid]:
+            hi = mid
+        else:
+            lo = mid + 1
+    return lo
+
+
+# Air as the kernels pass it: (temperature K, pressure Pa, density kg/m^3, speed of sound m/s, viscosity Pa s).
+AirTuple = tuple[float, float, float, float, float]
+
+
+@kernel
+def us76_air(alt_geometric_m: float) -> AirTuple:
+    """US Standard Atmosphere 1976 at a geometric altitude in metres (-1000 m and up), as a tuple."""
     z = alt_geometric_m
     if z < _Z_86:
         if z < _Z_MIN:
-            raise ValueError(f"altitude {z!r} m is below the {_Z_MIN} m floor of the atmosphere model")
+            raise ValueError("altitude below the -1000 m floor of the atmosphere model")
         h = _R0 * z / (_R0 + z)
-        h_b, t_b, lapse, p_b, expo = _LAYER_ROWS[bisect_right(_H_TOPS, h)]
+        h_b, t_b, lapse, p_b, expo = _LAYER_ROWS[_bisect_right(_H_TOPS, h)]
         if lapse == 0.0:
             t_m = t_b
             p = p_b * math.exp(expo * (h - h_b))
@@ -319,9 +340,9 @@ def us76(alt_geometric_m: float) -> AirState:
         else:
             t = t_m
         mu = _SUTH_K * t * math.sqrt(t) / (t + _C_SUTH)
-        return AirState(t, p, rho, a, mu)
+        return t, p, rho, a, mu
     if z <= _Z_TOP:
-        z0, c0, c1, c2, c3, m0, dm = _UPPER_ROWS[bisect_right(_Z_NODE_TOPS, z)]
+        z0, c0, c1, c2, c3, m0, dm = _UPPER_ROWS[_bisect_right(_Z_NODE_TOPS, z)]
         s = z - z0
         p = math.exp(c0 + s * (c1 + s * (c2 + s * c3)))
         m = m0 + dm * s
@@ -329,12 +350,35 @@ def us76(alt_geometric_m: float) -> AirState:
         rho = p * m / (_R_STAR * t)
         a = math.sqrt(_GAMMA_R * t / m)
         mu = _SUTH_K * t * math.sqrt(t) / (t + _C_SUTH)
-        return AirState(t, p, rho, a, mu)
+        return t, p, rho, a, mu
     if not z < math.inf:
-        raise ValueError(f"altitude {z!r} m is not a finite number")
+        raise ValueError("altitude is not a finite number")
     # Isothermal and hydrostatic: exponential in geopotential altitude, so g's fall with height is kept.
     decay = math.exp(_K_TOP * (_R0 * z / (_R0 + z) - _H_TOP))
-    return AirState(_T_TOP, _P_TOP * decay, _RHO_TOP * decay, _A_TOP, _MU_TOP)
+    return _T_TOP, _P_TOP * decay, _RHO_TOP * decay, _A_TOP, _MU_TOP
+
+
+@kernel
+def exponential_air(alt_geometric_m: float) -> AirTuple:
+    """The thesis's exponential density (eq. 22) with the US76 rest (see `exponential`), as a tuple."""
+    t, p_ref, rho_ref, a, mu = us76_air(alt_geometric_m)
+    rho = _RHO0_EXP * math.exp(-alt_geometric_m / _H_EXP)
+    # Far above the table both densities underflow to 0; the pressure then is 0 as well.
+    p = p_ref * (rho / rho_ref) if rho_ref > 0.0 else 0.0
+    return t, p, rho, a, mu
+
+
+def _checked(alt_geometric_m: float) -> float:
+    if alt_geometric_m < _Z_MIN:
+        raise ValueError(f"altitude {alt_geometric_m!r} m is below the {_Z_MIN} m floor of the atmosphere model")
+    if not alt_geometric_m < math.inf:
+        raise ValueError(f"altitude {alt_geometric_m!r} m is not a finite number")
+    return alt_geometric_m
+
+
+def us76(alt_geometric_m: float) -> AirState:
+    """US Standard Atmosphere 1976 at a geometric altitude in metres (-1000 m and up)."""
+    return AirState(*us76_air(_checked(alt_geometric_m)))
 
 
 def exponential(alt_geometric_m: float) -> AirState:
@@ -344,17 +388,16 @@ def exponential(alt_geometric_m: float) -> AirState:
     the US76 values at the same altitude, and pressure is rho R* T / M with the US76 T and M there (that is,
     US76 pressure scaled by the density ratio) so the state obeys the ideal-gas law.
     """
-    ref = us76(alt_geometric_m)
-    rho = _RHO0_EXP * math.exp(-alt_geometric_m / _H_EXP)
-    # Far above the table both densities underflow to 0; the pressure then is 0 as well.
-    p = ref.pressure_pa * (rho / ref.density_kg_m3) if ref.density_kg_m3 > 0.0 else 0.0
-    return AirState(
-        ref.temperature_k,
-        p,
-        rho,
-        ref.speed_of_sound_m_s,
-        ref.dynamic_viscosity_pa_s,
-    )
+    return AirState(*exponential_air(_checked(alt_geometric_m)))
+
+
+# The kernels' codes for the atmosphere models (a compiled derivative cannot call a Python function).
+ATMOSPHERE_CODES: Final = {"us76": 0, "exponential": 1}
+
+
+@kernel
+def air_by_code(code: int, alt_geometric_m: float) -> AirTuple:
+    return exponential_air(alt_geometric_m) if code == 1 else us76_air(alt_geometric_m)
 
 
 def atmosphere_model(name: Literal["us76", "exponential"]) -> AtmosphereModel:

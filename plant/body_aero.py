@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 
+from booster.jit import kernel
 from booster.mission import BodyAero
 
 Wrench = tuple[float, float, float, float, float, float]
@@ -24,53 +25,74 @@ _MIN_SPEED_M_S = 1e-6
 LIFT_JOIN_DEG = 15.0
 
 
+# (area, CL0, CL_alpha, CD0, CD_alpha, CD_alpha2, x_cp): the vehicle file's eq. 20 in the kernels' order.
+BodyAeroParams = tuple[float, float, float, float, float, float, float]
+_LIFT_JOIN_RAD = math.radians(LIFT_JOIN_DEG)
+
+
+@kernel
 def lift_coefficient(cl0: float, cl_alpha_per_rad: float, alpha_folded_rad: float) -> float:
     """Eq. 20 from LIFT_JOIN_DEG up; below it the straight line from zero to the fit (see module docstring)."""
-    join = math.radians(LIFT_JOIN_DEG)
+    join = _LIFT_JOIN_RAD
     if alpha_folded_rad >= join:
         return cl0 + cl_alpha_per_rad * alpha_folded_rad
     return (cl0 + cl_alpha_per_rad * join) * alpha_folded_rad / join
 
 
+@kernel
+def coefficients(params: BodyAeroParams, alpha_folded_rad: float) -> tuple[float, float]:
+    """(CL, CD) of eq. 20 at the folded flow angle, lift ramped below LIFT_JOIN_DEG (module docstring)."""
+    _, cl0, cla, cd0, cda, cda2, _ = params
+    a = alpha_folded_rad
+    cl = lift_coefficient(cl0, cla, a)
+    cd = cd0 + cda * a + cda2 * a * a
+    return cl, cd
+
+
+@kernel
+def body_aero_wrench(
+    params: BodyAeroParams, u: float, v: float, w: float, density_kg_m3: float, x_cm_m: float
+) -> Wrench:
+    """Body force and moment about the centre of mass for the body's air-relative velocity (u, v, w)."""
+    speed_sq = u * u + v * v + w * w
+    speed = math.sqrt(speed_sq)
+    if speed < _MIN_SPEED_M_S:
+        return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    cross = math.sqrt(v * v + w * w)
+    alpha_folded = math.atan2(cross, abs(u))
+    cl, cd = coefficients(params, alpha_folded)
+    q_s = 0.5 * density_kg_m3 * speed_sq * params[0]
+    drag, lift = q_s * cd, q_s * cl
+    inv_v = 1.0 / speed
+    vx, vy, vz = u * inv_v, v * inv_v, w * inv_v
+    fx, fy, fz = -drag * vx, -drag * vy, -drag * vz
+    if lift != 0.0 and cross > 0.0:
+        # Lift direction: the (signed) body axis' component perpendicular to the flow, normalised.
+        sx = 1.0 if u >= 0.0 else -1.0
+        dot = sx * vx
+        lx, ly, lz = sx - dot * vx, -dot * vy, -dot * vz
+        inv_l = 1.0 / math.sqrt(lx * lx + ly * ly + lz * lz)
+        fx += lift * lx * inv_l
+        fy += lift * ly * inv_l
+        fz += lift * lz * inv_l
+    arm = params[6] - x_cm_m  # along body x; r x F with r = (arm, 0, 0)
+    return fx, fy, fz, 0.0, -arm * fz, arm * fy
+
+
 class BodyAeroModel:
     def __init__(self, aero: BodyAero) -> None:
-        self._area_m2 = aero.reference_area_m2
-        self._cl0 = aero.cl0
-        self._cla = aero.cl_alpha_per_rad
-        self._cd0 = aero.cd0
-        self._cda = aero.cd_alpha_per_rad
-        self._cda2 = aero.cd_alpha2_per_rad2
-        self._x_cp_m = aero.x_cp_m
+        self.params: BodyAeroParams = (
+            aero.reference_area_m2,
+            aero.cl0,
+            aero.cl_alpha_per_rad,
+            aero.cd0,
+            aero.cd_alpha_per_rad,
+            aero.cd_alpha2_per_rad2,
+            aero.x_cp_m,
+        )
 
     def coefficients(self, alpha_folded_rad: float) -> tuple[float, float]:
-        """(CL, CD) of eq. 20 at the folded flow angle, lift ramped below LIFT_JOIN_DEG (module docstring)."""
-        a = alpha_folded_rad
-        cl = lift_coefficient(self._cl0, self._cla, a)
-        cd = self._cd0 + self._cda * a + self._cda2 * a * a
-        return cl, cd
+        return coefficients(self.params, alpha_folded_rad)
 
     def wrench(self, u: float, v: float, w: float, density_kg_m3: float, x_cm_m: float) -> Wrench:
-        """Body force and moment about the centre of mass for the body's air-relative velocity (u, v, w)."""
-        speed_sq = u * u + v * v + w * w
-        speed = math.sqrt(speed_sq)
-        if speed < _MIN_SPEED_M_S:
-            return ZERO_WRENCH
-        cross = math.sqrt(v * v + w * w)
-        alpha_folded = math.atan2(cross, abs(u))
-        cl, cd = self.coefficients(alpha_folded)
-        q_s = 0.5 * density_kg_m3 * speed_sq * self._area_m2
-        drag, lift = q_s * cd, q_s * cl
-        inv_v = 1.0 / speed
-        vx, vy, vz = u * inv_v, v * inv_v, w * inv_v
-        fx, fy, fz = -drag * vx, -drag * vy, -drag * vz
-        if lift != 0.0 and cross > 0.0:
-            # Lift direction: the (signed) body axis' component perpendicular to the flow, normalised.
-            sx = 1.0 if u >= 0.0 else -1.0
-            dot = sx * vx
-            lx, ly, lz = sx - dot * vx, -dot * vy, -dot * vz
-            inv_l = 1.0 / math.sqrt(lx * lx + ly * ly + lz * lz)
-            fx += lift * lx * inv_l
-            fy += lift * ly * inv_l
-            fz += lift * lz * inv_l
-        arm = self._x_cp_m - x_cm_m  # along body x; r x F with r = (arm, 0, 0)
-        return fx, fy, fz, 0.0, -arm * fz, arm * fy
+        return body_aero_wrench(self.params, u, v, w, density_kg_m3, x_cm_m)

@@ -13,13 +13,16 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
+from booster.jit import kernel
 from booster.mission import Mission
-from plant.atmosphere import AirState, atmosphere_model
-from plant.body_aero import BodyAeroModel
-from plant.cold_gas import ColdGasModel
+from plant.atmosphere import ATMOSPHERE_CODES, AirState, air_by_code, atmosphere_model
+from plant.body_aero import BodyAeroModel, BodyAeroParams, body_aero_wrench
+from plant.cold_gas import ColdGasModel, ColdGasParams, cold_gas_wrench
 from plant.gravity import gravity_m_s2
-from plant.grid_fins import GridFinModel
-from plant.mass_properties import MassModel
+from plant.grid_fins import GridFinModel, GridFinParams, grid_fin_wrench
+from plant.mass_properties import MassModel, MassParams, mass_properties
 
 # --- state layout: the one place that knows where each quantity sits --------------------------------------
 POS_N, POS_E, POS_D = 0, 1, 2
@@ -64,161 +67,154 @@ class Loads:
     x_cm_m: float
 
 
-class RigidBodyModel:
-    """Forces, moments and the state derivative; pure functions of (state, inputs)."""
-
-    def __init__(self, mission: Mission) -> None:
-        vehicle, env = mission.vehicle, mission.environment
-        self._atmosphere = atmosphere_model(env.atmosphere)
-        self._aero_on = env.aerodynamics
-        self._g_surface = env.gravity_surface_m_s2
-        self._earth_radius = env.earth_radius_m
-        self.mass_model = MassModel(vehicle)
-        self._body_aero = BodyAeroModel(vehicle.aero)
-        self._fins = GridFinModel(vehicle.grid_fins)
-        self._cold_gas = ColdGasModel(vehicle.cold_gas)
-        self._x_engine_m = vehicle.engines.x_m
-        self._mdot_per_n = 1.0 / (G0_M_S2 * vehicle.engines.isp_s)
-        self._dry_mass_kg = vehicle.dry_mass_kg
-
-    def air(self, alt_m: float) -> AirState:
-        return self._atmosphere(alt_m)
-
-    def derivative(self, y: list[float], inp: StepInputs) -> list[float]:
-        return self._terms(y, inp, want_loads=False)[0]
-
-    def loads(self, y: list[float], inp: StepInputs) -> Loads:
-        loads = self._terms(y, inp, want_loads=True)[1]
-        assert loads is not None
-        return loads
-
-    def _terms(self, y: list[float], inp: StepInputs, want_loads: bool) -> tuple[list[float], Loads | None]:
-        _, _, pd, vn, ve, vd, qw, qx, qy, qz, p, q, r, m = y
-        # Body-to-NED rotation from the quaternion (normalised by the integrator after each step).
-        r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
-        r01 = 2.0 * (qx * qy - qw * qz)
-        r02 = 2.0 * (qx * qz + qw * qy)
-        r10 = 2.0 * (qx * qy + qw * qz)
-        r11 = 1.0 - 2.0 * (qx * qx + qz * qz)
-        r12 = 2.0 * (qy * qz - qw * qx)
-        r20 = 2.0 * (qx * qz - qw * qy)
-        r21 = 2.0 * (qy * qz + qw * qx)
-        r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
-        alt = -pd
-        g = gravity_m_s2(alt, self._g_surface, self._earth_radius)
-        mass = m if m > self._dry_mass_kg else self._dry_mass_kg
-        mp = self.mass_model.at(mass)
-        x_cm = mp.x_cm_m
-
-        fx = fy = fz = 0.0
-        mx, my, mz = inp.disturbance_b_n_m
-        wfx, wfy, wfz, wmx, wmy, wmz = inp.wrench_b
-        fx += wfx
-        fy += wfy
-        fz += wfz
-        mx += wmx
-        my += wmy
-        mz += wmz
-
-        # Thrust, eq. 19, with the gimbal signed so that positive pitch/yaw angles give positive moments.
-        thrust = inp.thrust_n if m > self._dry_mass_kg else 0.0
-        if thrust > 0.0:
-            cp, sp = math.cos(inp.gimbal_pitch_rad), math.sin(inp.gimbal_pitch_rad)
-            cy, sy = math.cos(inp.gimbal_yaw_rad), math.sin(inp.gimbal_yaw_rad)
-            tx, ty, tz = thrust * cp * cy, -thrust * cp * sy, thrust * sp
-            arm = self._x_engine_m - x_cm
-            fx += tx
-            fy += ty
-            fz += tz
-            my += -arm * tz
-            mz += arm * ty
-
-        # Cold gas, eq. 24.
-        g1z, g1y, g2z, g2y = inp.cold_gas
-        if g1z != 0.0 or g1y != 0.0 or g2z != 0.0 or g2y != 0.0:
-            cfx, cfy, cfz, cmx, cmy, cmz = self._cold_gas.wrench(g1z, g1y, g2z, g2y, x_cm)
-            fx += cfx
-            fy += cfy
-            fz += cfz
-            mx += cmx
-            my += cmy
-            mz += cmz
-
-        # Air-relative velocity in body axes: v_b = R^T (v - wind).
-        wn, we, wd = inp.wind_ned_m_s
-        an, ae, ad = vn - wn, ve - we, vd - wd
-        u = r00 * an + r10 * ae + r20 * ad
-        v = r01 * an + r11 * ae + r21 * ad
-        w = r02 * an + r12 * ae + r22 * ad
-        air: AirState | None = None
-        if self._aero_on or want_loads:
-            air = self._atmosphere(alt)
-        if self._aero_on and air is not None:
-            afx, afy, afz, amx, amy, amz = self._body_aero.wrench(u, v, w, air.density_kg_m3, x_cm)
-            fx += afx
-            fy += afy
-            fz += afz
-            mx += amx
-            my += amy
-            mz += amz
-            if inp.fins_deployed > 0.0:
-                gfx, gfy, gfz, gmx, gmy, gmz = self._fins.wrench(
-                    u,
-                    v,
-                    w,
-                    inp.fins_rad,
-                    inp.fins_deployed,
-                    air.density_kg_m3,
-                    air.dynamic_viscosity_pa_s,
-                    air.speed_of_sound_m_s,
-                    x_cm,
-                )
-                fx += gfx
-                fy += gfy
-                fz += gfz
-                mx += gmx
-                my += gmy
-                mz += gmz
-
-        inv_m = 1.0 / mass
-        # Translational: NED acceleration = R F_b / m + gravity (down).
-        acc_n = (r00 * fx + r01 * fy + r02 * fz) * inv_m
-        acc_e = (r10 * fx + r11 * fy + r12 * fz) * inv_m
-        acc_d = (r20 * fx + r21 * fy + r22 * fz) * inv_m + g
-        # Rotational: I w_dot = M - w x (I w), diagonal inertia with Iyy = Izz.
-        ixx, iyy = mp.ixx_kg_m2, mp.iyy_kg_m2
-        izz = iyy
-        p_dot = (mx - (izz - iyy) * q * r) / ixx
-        q_dot = (my - (ixx - izz) * p * r) / iyy
-        r_dot = (mz - (iyy - ixx) * p * q) / izz
-        # Quaternion kinematics: q_dot = 0.5 q (x) (0, omega).
-        dqw = 0.5 * (-qx * p - qy * q - qz * r)
-        dqx = 0.5 * (qw * p + qy * r - qz * q)
-        dqy = 0.5 * (qw * q - qx * r + qz * p)
-        dqz = 0.5 * (qw * r + qx * q - qy * p)
-        m_dot = -thrust * self._mdot_per_n
-        dy = [vn, ve, vd, acc_n, acc_e, acc_d, dqw, dqx, dqy, dqz, p_dot, q_dot, r_dot, m_dot]
-        if not want_loads:
-            return dy, None
-        assert air is not None
-        airspeed = math.sqrt(u * u + v * v + w * w)
-        loads = Loads(
-            air=air,
-            gravity_m_s2=g,
-            alpha_rad=math.atan2(w, u),
-            beta_rad=math.asin(max(-1.0, min(1.0, v / airspeed))) if airspeed > 0.0 else 0.0,
-            airspeed_m_s=airspeed,
-            mach=airspeed / air.speed_of_sound_m_s,
-            dynamic_pressure_pa=0.5 * air.density_kg_m3 * airspeed * airspeed,
-            specific_force_b_m_s2=(fx * inv_m, fy * inv_m, fz * inv_m),
-            force_b_n=(fx, fy, fz),
-            moment_b_n_m=(mx, my, mz),
-            x_cm_m=x_cm,
-        )
-        return dy, loads
+# The model's constants as the kernels take them: (aerodynamics on, atmosphere code, surface gravity, Earth
+# radius, dry mass, engine x, mass flow per newton, mass, body-aero, grid-fin and cold-gas parameters).
+ModelParams = tuple[
+    bool, int, float, float, float, float, float, MassParams, BodyAeroParams, GridFinParams, ColdGasParams
+]
+# StepInputs as the kernels take them, field by field.
+InputsTuple = tuple[
+    float,
+    float,
+    float,
+    tuple[float, float, float, float],
+    float,
+    tuple[float, float, float, float],
+    tuple[float, float, float, float, float, float],
+    tuple[float, float, float],
+    tuple[float, float, float],
+]
+# What the loads need besides the derivative: the non-gravitational force and moment (body), the body's
+# air-relative velocity, x_cm, gravity, and the air (valid when `with_air` was asked for or aerodynamics on).
+TermsTuple = tuple[
+    float, float, float, float, float, float, float, float, float, float, float, float, float, float, float, float
+]
 
 
-def normalise_quaternion(y: list[float]) -> None:
+def _packed(inp: StepInputs) -> InputsTuple:
+    return (
+        inp.thrust_n,
+        inp.gimbal_pitch_rad,
+        inp.gimbal_yaw_rad,
+        inp.fins_rad,
+        inp.fins_deployed,
+        inp.cold_gas,
+        inp.wrench_b,
+        inp.wind_ned_m_s,
+        inp.disturbance_b_n_m,
+    )
+
+
+@kernel
+def terms(y: np.ndarray, inp: InputsTuple, model: ModelParams, with_air: bool) -> tuple[np.ndarray, TermsTuple]:
+    """The state derivative and the terms behind it, pure in (state, inputs, model)."""
+    aero_on, atmosphere_code, g_surface, earth_radius = model[0], model[1], model[2], model[3]
+    dry_mass_kg, x_engine_m, mdot_per_n = model[4], model[5], model[6]
+    pd, vn, ve, vd = y[POS_D], y[VEL_N], y[VEL_E], y[VEL_D]
+    qw, qx, qy, qz = y[Q_W], y[Q_X], y[Q_Y], y[Q_Z]
+    p, q, r, m = y[RATE_P], y[RATE_Q], y[RATE_R], y[MASS]
+    thrust_in, gimbal_pitch, gimbal_yaw, fins_rad, fins_deployed, cold_gas, wrench_b, wind, disturbance = inp
+    # Body-to-NED rotation from the quaternion (normalised by the integrator after each step).
+    r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
+    r01 = 2.0 * (qx * qy - qw * qz)
+    r02 = 2.0 * (qx * qz + qw * qy)
+    r10 = 2.0 * (qx * qy + qw * qz)
+    r11 = 1.0 - 2.0 * (qx * qx + qz * qz)
+    r12 = 2.0 * (qy * qz - qw * qx)
+    r20 = 2.0 * (qx * qz - qw * qy)
+    r21 = 2.0 * (qy * qz + qw * qx)
+    r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
+    alt = -pd
+    g = gravity_m_s2(alt, g_surface, earth_radius)
+    mass = m if m > dry_mass_kg else dry_mass_kg
+    x_cm, ixx, iyy = mass_properties(model[7], mass)
+
+    mx, my, mz = disturbance
+    wfx, wfy, wfz, wmx, wmy, wmz = wrench_b
+    fx = 0.0 + wfx
+    fy = 0.0 + wfy
+    fz = 0.0 + wfz
+    mx += wmx
+    my += wmy
+    mz += wmz
+
+    # Thrust, eq. 19, with the gimbal signed so that positive pitch/yaw angles give positive moments.
+    thrust = thrust_in if m > dry_mass_kg else 0.0
+    if thrust > 0.0:
+        cp, sp = math.cos(gimbal_pitch), math.sin(gimbal_pitch)
+        cy, sy = math.cos(gimbal_yaw), math.sin(gimbal_yaw)
+        tx, ty, tz = thrust * cp * cy, -thrust * cp * sy, thrust * sp
+        arm = x_engine_m - x_cm
+        fx += tx
+        fy += ty
+        fz += tz
+        my += -arm * tz
+        mz += arm * ty
+
+    # Cold gas, eq. 24.
+    g1z, g1y, g2z, g2y = cold_gas
+    if g1z != 0.0 or g1y != 0.0 or g2z != 0.0 or g2y != 0.0:
+        cfx, cfy, cfz, cmx, cmy, cmz = cold_gas_wrench(model[10], g1z, g1y, g2z, g2y, x_cm)
+        fx += cfx
+        fy += cfy
+        fz += cfz
+        mx += cmx
+        my += cmy
+        mz += cmz
+
+    # Air-relative velocity in body axes: v_b = R^T (v - wind).
+    wn, we, wd = wind
+    an, ae, ad = vn - wn, ve - we, vd - wd
+    u = r00 * an + r10 * ae + r20 * ad
+    v = r01 * an + r11 * ae + r21 * ad
+    w = r02 * an + r12 * ae + r22 * ad
+    t_k = p_pa = rho = a_m_s = mu = math.nan
+    if aero_on or with_air:
+        t_k, p_pa, rho, a_m_s, mu = air_by_code(atmosphere_code, alt)
+    if aero_on:
+        afx, afy, afz, amx, amy, amz = body_aero_wrench(model[8], u, v, w, rho, x_cm)
+        fx += afx
+        fy += afy
+        fz += afz
+        mx += amx
+        my += amy
+        mz += amz
+        if fins_deployed > 0.0:
+            gfx, gfy, gfz, gmx, gmy, gmz = grid_fin_wrench(
+                model[9], u, v, w, fins_rad, fins_deployed, rho, mu, a_m_s, x_cm
+            )
+            fx += gfx
+            fy += gfy
+            fz += gfz
+            mx += gmx
+            my += gmy
+            mz += gmz
+
+    inv_m = 1.0 / mass
+    dy = np.empty(STATE_SIZE)
+    dy[POS_N] = vn
+    dy[POS_E] = ve
+    dy[POS_D] = vd
+    # Translational: NED acceleration = R F_b / m + gravity (down).
+    dy[VEL_N] = (r00 * fx + r01 * fy + r02 * fz) * inv_m
+    dy[VEL_E] = (r10 * fx + r11 * fy + r12 * fz) * inv_m
+    dy[VEL_D] = (r20 * fx + r21 * fy + r22 * fz) * inv_m + g
+    # Rotational: I w_dot = M - w x (I w), diagonal inertia with Iyy = Izz.
+    izz = iyy
+    dy[RATE_P] = (mx - (izz - iyy) * q * r) / ixx
+    dy[RATE_Q] = (my - (ixx - izz) * p * r) / iyy
+    dy[RATE_R] = (mz - (iyy - ixx) * p * q) / izz
+    # Quaternion kinematics: q_dot = 0.5 q (x) (0, omega).
+    dy[Q_W] = 0.5 * (-qx * p - qy * q - qz * r)
+    dy[Q_X] = 0.5 * (qw * p + qy * r - qz * q)
+    dy[Q_Y] = 0.5 * (qw * q - qx * r + qz * p)
+    dy[Q_Z] = 0.5 * (qw * r + qx * q - qy * p)
+    dy[MASS] = -thrust * mdot_per_n
+    return dy, (fx, fy, fz, mx, my, mz, u, v, w, x_cm, g, t_k, p_pa, rho, a_m_s, mu)
+
+
+@kernel
+def _normalise_quaternion(y: np.ndarray) -> None:
     n = math.sqrt(y[Q_W] ** 2 + y[Q_X] ** 2 + y[Q_Y] ** 2 + y[Q_Z] ** 2)
     y[Q_W] /= n
     y[Q_X] /= n
@@ -226,15 +222,80 @@ def normalise_quaternion(y: list[float]) -> None:
     y[Q_Z] /= n
 
 
+@kernel
+def rk4(y: np.ndarray, inp: InputsTuple, model: ModelParams, h: float) -> np.ndarray:
+    """Classic fourth-order Runge-Kutta over one step, the quaternion renormalised at the end."""
+    k1 = terms(y, inp, model, False)[0]
+    half = 0.5 * h
+    stage = np.empty(STATE_SIZE)
+    for i in range(STATE_SIZE):
+        stage[i] = y[i] + half * k1[i]
+    k2 = terms(stage, inp, model, False)[0]
+    for i in range(STATE_SIZE):
+        stage[i] = y[i] + half * k2[i]
+    k3 = terms(stage, inp, model, False)[0]
+    for i in range(STATE_SIZE):
+        stage[i] = y[i] + h * k3[i]
+    k4 = terms(stage, inp, model, False)[0]
+    sixth = h / 6.0
+    out = np.empty(STATE_SIZE)
+    for i in range(STATE_SIZE):
+        out[i] = y[i] + sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+    _normalise_quaternion(out)
+    return out
+
+
+class RigidBodyModel:
+    """Forces, moments and the state derivative; pure functions of (state, inputs)."""
+
+    def __init__(self, mission: Mission) -> None:
+        vehicle, env = mission.vehicle, mission.environment
+        self._atmosphere = atmosphere_model(env.atmosphere)
+        self.mass_model = MassModel(vehicle)
+        self.params: ModelParams = (
+            env.aerodynamics,
+            ATMOSPHERE_CODES[env.atmosphere],
+            env.gravity_surface_m_s2,
+            env.earth_radius_m,
+            vehicle.dry_mass_kg,
+            vehicle.engines.x_m,
+            1.0 / (G0_M_S2 * vehicle.engines.isp_s),
+            self.mass_model.params,
+            BodyAeroModel(vehicle.aero).params,
+            GridFinModel(vehicle.grid_fins).params,
+            ColdGasModel(vehicle.cold_gas).params,
+        )
+
+    def air(self, alt_m: float) -> AirState:
+        return self._atmosphere(alt_m)
+
+    def derivative(self, y: list[float], inp: StepInputs) -> list[float]:
+        dy: list[float] = terms(np.array(y, dtype=float), _packed(inp), self.params, False)[0].tolist()
+        return dy
+
+    def loads(self, y: list[float], inp: StepInputs) -> Loads:
+        _, (fx, fy, fz, mx, my, mz, u, v, w, x_cm, g, *air) = terms(
+            np.array(y, dtype=float), _packed(inp), self.params, True
+        )
+        state = AirState(*air)
+        inv_m = 1.0 / max(y[MASS], self.params[4])
+        airspeed = math.sqrt(u * u + v * v + w * w)
+        return Loads(
+            air=state,
+            gravity_m_s2=g,
+            alpha_rad=math.atan2(w, u),
+            beta_rad=math.asin(max(-1.0, min(1.0, v / airspeed))) if airspeed > 0.0 else 0.0,
+            airspeed_m_s=airspeed,
+            mach=airspeed / state.speed_of_sound_m_s,
+            dynamic_pressure_pa=0.5 * state.density_kg_m3 * airspeed * airspeed,
+            specific_force_b_m_s2=(fx * inv_m, fy * inv_m, fz * inv_m),
+            force_b_n=(fx, fy, fz),
+            moment_b_n_m=(mx, my, mz),
+            x_cm_m=x_cm,
+        )
+
+
 def rk4_step(model: RigidBodyModel, y: list[float], inp: StepInputs, h: float) -> list[float]:
     """Classic fourth-order Runge-Kutta over one step, the quaternion renormalised at the end."""
-    f = model.derivative
-    k1 = f(y, inp)
-    half = 0.5 * h
-    k2 = f([a + half * b for a, b in zip(y, k1, strict=True)], inp)
-    k3 = f([a + half * b for a, b in zip(y, k2, strict=True)], inp)
-    k4 = f([a + h * b for a, b in zip(y, k3, strict=True)], inp)
-    sixth = h / 6.0
-    out = [a + sixth * (b1 + 2.0 * b2 + 2.0 * b3 + b4) for a, b1, b2, b3, b4 in zip(y, k1, k2, k3, k4, strict=True)]
-    normalise_quaternion(out)
+    out: list[float] = rk4(np.array(y, dtype=float), _packed(inp), model.params, h).tolist()
     return out

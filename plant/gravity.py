@@ -8,12 +8,16 @@ from __future__ import annotations
 
 import math
 
+from booster.jit import kernel
 
+
+@kernel
 def geopotential_altitude_m(alt_m: float, earth_radius_m: float) -> float:
     """Eq. 18."""
     return earth_radius_m * alt_m / (earth_radius_m + alt_m)
 
 
+@kernel
 def gravity_m_s2(alt_m: float, g_surface_m_s2: float, earth_radius_m: float) -> float:
     """Eq. 16-17 evaluated at the geopotential altitude of eq. 18."""
     ratio = earth_radius_m / (earth_radius_m + geopotential_altitude_m(alt_m, earth_radius_m))

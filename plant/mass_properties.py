@@ -9,7 +9,21 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from booster.jit import kernel
 from booster.mission import Vehicle
+
+# (dry mass, x_cm empty, slope of x_cm per kg, radius^2, length, cylinder's (3 r^2 + l^2) / 12): eq. 37-39's
+# constants in the kernels' order.
+MassParams = tuple[float, float, float, float, float, float]
+
+
+@kernel
+def mass_properties(params: MassParams, mass_kg: float) -> tuple[float, float, float]:
+    """(x_cm, Ixx, Iyy = Izz) at a mass."""
+    dry_mass_kg, x_cm_empty_m, slope_m_per_kg, radius_sq_m2, length_m, cylinder_per_kg = params
+    x_cm = x_cm_empty_m + slope_m_per_kg * (mass_kg - dry_mass_kg)
+    offset = 0.5 * length_m - x_cm
+    return x_cm, 0.5 * mass_kg * radius_sq_m2, mass_kg * (cylinder_per_kg - offset * offset)
 
 
 @dataclass(frozen=True, slots=True)
@@ -31,15 +45,18 @@ class MassModel:
         self._radius_sq_m2 = vehicle.radius_m**2
         self._length_m = vehicle.length_m
         self._cylinder_per_kg = (3.0 * self._radius_sq_m2 + vehicle.length_m**2) / 12.0
+        self.params: MassParams = (
+            self._dry_mass_kg,
+            self._x_cm_empty_m,
+            self._slope_m_per_kg,
+            self._radius_sq_m2,
+            self._length_m,
+            self._cylinder_per_kg,
+        )
 
     def x_cm_m(self, mass_kg: float) -> float:
         return self._x_cm_empty_m + self._slope_m_per_kg * (mass_kg - self._dry_mass_kg)
 
     def at(self, mass_kg: float) -> MassProperties:
-        x_cm = self.x_cm_m(mass_kg)
-        offset = 0.5 * self._length_m - x_cm
-        return MassProperties(
-            x_cm_m=x_cm,
-            ixx_kg_m2=0.5 * mass_kg * self._radius_sq_m2,
-            iyy_kg_m2=mass_kg * (self._cylinder_per_kg - offset * offset),
-        )
+        x_cm, ixx, iyy = mass_properties(self.params, mass_kg)
+        return MassProperties(x_cm_m=x_cm, ixx_kg_m2=ixx, iyy_kg_m2=iyy)
