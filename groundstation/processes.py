@@ -16,7 +16,8 @@ from pathlib import Path
 from typing import IO
 
 CLI = (sys.executable, "-m", "booster.cli")
-PORT_LINE_TIMEOUT_S = 60.0  # the plant imports numpy, scipy and pymavlink before it binds
+# The plant imports numpy, scipy and pymavlink, and on a first run compiles its kernels (~10 s), before it binds.
+PORT_LINE_TIMEOUT_S = 60.0
 STOP_GRACE_S = 15.0  # time to write truth.csv / nav.csv after SIGINT (a 600 s flight is 60k rows)
 
 

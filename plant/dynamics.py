@@ -269,6 +269,15 @@ class RigidBodyModel:
     def air(self, alt_m: float) -> AirState:
         return self._atmosphere(alt_m)
 
+    def warm_up(self) -> None:
+        """Compile the kernels (or load them from the cache) now: a cold compile takes seconds, which inside the
+        lockstep would look like a silent peer."""
+        y = np.zeros(STATE_SIZE)
+        y[Q_W], y[MASS] = 1.0, 1.0
+        idle = StepInputs(0.0, 0.0, 0.0, (0.0,) * 4, 0.0, (0.0,) * 4, (0.0,) * 6, (0.0,) * 3, (0.0,) * 3)
+        terms(y, _packed(idle), self.params, True)
+        rk4(y, _packed(idle), self.params, 1e-3)
+
     def derivative(self, y: list[float], inp: StepInputs) -> list[float]:
         dy: list[float] = terms(np.array(y, dtype=float), _packed(inp), self.params, False)[0].tolist()
         return dy

@@ -233,12 +233,14 @@ def serve(
 ) -> int:
     """Run the HIL server until touchdown, time limit or a lost FSW; 0 when landed, 1 otherwise."""
     logging.basicConfig(level=logging.INFO, format="%(asctime)s plant %(levelname)s %(message)s", stream=sys.stderr)
+    # Built before the port is told: a first run compiles the physics kernels (seconds), and a FSW started on
+    # the port meanwhile would hear nothing.
+    plant = Plant(mission, seed)
     if transport is None:
         udp = UdpTransport(host, port, spin_s=0.0 if realtime else LOCKSTEP_SPIN_S)
         print(f"port {udp.local_port}", flush=True)  # first line on stdout, for launchers using --port 0
         transport = udp
     endpoint = MavEndpoint(transport, p.SYSID_PLANT, p.COMPID_PLANT)
-    plant = Plant(mission, seed)
     server = HilServer(plant, endpoint, realtime=realtime, speed=speed)
     log.info("%s: serving %s, seed %d", mission.name, "real time" if realtime else "lockstep", seed)
     result = ServerResult("error", "interrupted", server.stats)

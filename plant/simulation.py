@@ -67,6 +67,7 @@ class Plant:
         self.substeps = mission.substeps
         self.dt_s = self.frame_dt_s / self.substeps
         self.model = RigidBodyModel(mission)
+        self.model.warm_up()
         self.actuator_model = ActuatorModel(mission.vehicle, self.dt_s)
         self.actuators = ActuatorState(fins_deployed=1.0 if mission.initial_state.fins_deployed else 0.0)
         dispersed = initial_state(mission, dispersion_rng)

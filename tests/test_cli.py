@@ -47,7 +47,7 @@ REQUIRED_COLUMNS = (
     "thrust_n",
 )
 FSW_RATE_HZ = 100.0  # terminal_descent's fsw.rate_hz: one truth row per frame
-FIRST_LINE_TIMEOUT_S = 30.0  # generous: the child imports numpy, scipy and pymavlink before binding
+FIRST_LINE_TIMEOUT_S = 30.0  # generous: the child imports numpy, scipy and pymavlink (and may compile kernels) first
 
 
 # --- mission errors -----------------------------------------------------------------------------------------
