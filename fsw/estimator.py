@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from booster.frames import Quat, Vec3, quat_from_rotation_vector, quat_multiply, rotation_matrix
+from booster.jit import kernel
 from booster.mission import Sensors
 from fsw.vehicle_model import VehicleModel
 
@@ -171,7 +172,7 @@ class Ekf:
         q[DTH] = (gyro_sigma * dt) ** 2
         q[DBA] = (max(imu.accel_bias_walk_m_s2_sqrt_s, 1e-5)) ** 2 * dt
         q[DBG] = (max(imu.gyro_bias_walk_rad_s_sqrt_s, 1e-7)) ** 2 * dt
-        self._q_diag = np.diag(q)
+        self._q_diag = q  # per error state: the process noise matrix is diagonal
         self._bias_sigma = (max(imu.accel_bias_m_s2, 1e-3), max(imu.gyro_bias_rad_s, 1e-5))
         self._mag_ned = np.array(sensors.magnetic_field_ned_gauss)
         self._mag_sigma = 0.003
@@ -187,7 +188,6 @@ class Ekf:
         self.initialised = False
         self.stats = InnovationStats()
         self._history = StateHistory(max(2, round(HISTORY_S / dt)))
-        self._static_F, self._static_dt = np.eye(N_ERR), math.nan
         self._gps_rejected_since: float | None = None
         self._last_gps_accept_s: float | None = None
 
@@ -230,39 +230,24 @@ class Ekf:
         if not _finite(imu.accel_b_m_s2, imu.gyro_b_rad_s) or not math.isfinite(dt) or dt <= 0.0:
             self.stats.bad_frames += 1
             return False
-        a_b = np.array(imu.accel_b_m_s2) - self.ba
-        w_b = np.array(imu.gyro_b_rad_s) - self.bg
-        R = np.array(rotation_matrix(self.q))
         g = self.model.gravity_m_s2(-float(self.p[2]))
-        acc_ned = R @ a_b + np.array([0.0, 0.0, g])
-        self.p = self.p + self.v * dt + 0.5 * acc_ned * dt * dt
-        self.v = self.v + acc_ned * dt
-        self.q = _normalised(quat_multiply(self.q, quat_from_rotation_vector(w_b * dt)))
-        F = self._static_transition(dt).copy()
-        F[DV, DTH] = -R @ _skew(a_b) * dt
-        F[DV, DBA] = -R * dt
-        F[DTH, DTH] = _EYE3 - _skew(w_b) * dt
-        P = F @ self.P @ F.T + self._q_diag
-        # A sample per frame misses how the specific force moved within the frame: about half the change
-        # since the last sample, per axis (an engine lighting is tens of m/s^2 in a few frames).
-        missed_ned = R * (0.5 * (a_b - self.specific_force_b) * dt)  # R diag(m): each body axis's share in NED
-        P[DV, DV] += missed_ned @ missed_ned.T
-        self.P = 0.5 * (P + P.T)  # round-off must not make it asymmetric
-        self.omega_b = w_b
-        self.specific_force_b = a_b
+        self.p, self.v, self.q, self.P, self.specific_force_b, self.omega_b = _propagate(
+            self.p,
+            self.v,
+            self.q,
+            self.ba,
+            self.bg,
+            self.P,
+            imu.accel_b_m_s2,
+            imu.gyro_b_rad_s,
+            self.specific_force_b,
+            self._q_diag,
+            g,
+            dt,
+        )
         self.t_s = imu.t_s
         self._history.append(imu.t_s, self.p, self.v, self.q)
         return True
-
-    def _static_transition(self, dt: float) -> np.ndarray:
-        """The error-state transition's blocks that depend on the step alone (kept: building them each frame
-        was a third of the propagation)."""
-        if self._static_dt != dt:
-            F = np.eye(N_ERR)
-            F[DP, DV] = _EYE3 * dt
-            F[DTH, DBG] = -_EYE3 * dt
-            self._static_F, self._static_dt = F, dt
-        return self._static_F
 
     def _at(self, t_s: float) -> tuple[np.ndarray, np.ndarray]:
         """Position and velocity estimate at an earlier time of validity (nearest stored sample)."""
@@ -278,17 +263,11 @@ class Ekf:
 
     # --- correction -----------------------------------------------------------------------------------
     def _update(self, kind: str, nu: np.ndarray, H: np.ndarray, R: np.ndarray) -> tuple[bool, float]:
-        S = H @ self.P @ H.T + R
-        S_inv = np.linalg.inv(S)
-        test = float(nu @ S_inv @ nu) / CHI2_999[len(nu)]
+        test, dx, P = _correction(self.P, nu, H, R, CHI2_999[len(nu)])
         if test > 1.0:
             self.stats.rejected[kind] += 1
             return False, test
-        K = self.P @ H.T @ S_inv
-        dx = K @ nu
-        I_KH = np.eye(N_ERR) - K @ H
-        P = I_KH @ self.P @ I_KH.T + K @ R @ K.T  # Joseph form: stays positive definite
-        self.P = 0.5 * (P + P.T)
+        self.P = P
         self.p = self.p + dx[DP]
         self.v = self.v + dx[DV]
         # The stored past estimates take the same correction, or a delayed measurement would keep seeing
@@ -391,3 +370,105 @@ class Ekf:
         if self.stats.bad_frames:
             flags |= EST_ACCEL_ERROR
         return flags
+
+
+_quat_multiply = kernel(quat_multiply)
+_quat_from_rotation_vector = kernel(quat_from_rotation_vector)
+
+
+@kernel
+def _propagate(
+    p: np.ndarray,
+    v: np.ndarray,
+    q: Quat,
+    ba: np.ndarray,
+    bg: np.ndarray,
+    P: np.ndarray,
+    accel_b_m_s2: Vec3,
+    gyro_b_rad_s: Vec3,
+    specific_force_prev_b: np.ndarray,
+    q_diag: np.ndarray,
+    g: float,
+    dt: float,
+) -> tuple[np.ndarray, np.ndarray, Quat, np.ndarray, np.ndarray, np.ndarray]:
+    """One IMU step of the nominal state and the error covariance; returns (p, v, q, P, specific force, rate),
+    all new (compiled: as numpy calls on 3-vectors and 15 x 15 blocks it was the FSW's largest cost)."""
+    a_b = np.empty(3)
+    w_b = np.empty(3)
+    for i in range(3):
+        a_b[i] = accel_b_m_s2[i] - ba[i]
+        w_b[i] = gyro_b_rad_s[i] - bg[i]
+    qw, qx, qy, qz = q
+    R = np.empty((3, 3))
+    R[0, 0] = 1.0 - 2.0 * (qy * qy + qz * qz)
+    R[0, 1] = 2.0 * (qx * qy - qw * qz)
+    R[0, 2] = 2.0 * (qx * qz + qw * qy)
+    R[1, 0] = 2.0 * (qx * qy + qw * qz)
+    R[1, 1] = 1.0 - 2.0 * (qx * qx + qz * qz)
+    R[1, 2] = 2.0 * (qy * qz - qw * qx)
+    R[2, 0] = 2.0 * (qx * qz - qw * qy)
+    R[2, 1] = 2.0 * (qy * qz + qw * qx)
+    R[2, 2] = 1.0 - 2.0 * (qx * qx + qy * qy)
+    p_new = np.empty(3)
+    v_new = np.empty(3)
+    for i in range(3):
+        acc = R[i, 0] * a_b[0] + R[i, 1] * a_b[1] + R[i, 2] * a_b[2] + (g if i == 2 else 0.0)
+        p_new[i] = p[i] + v[i] * dt + 0.5 * acc * dt * dt
+        v_new[i] = v[i] + acc * dt
+    step = _quat_multiply(q, _quat_from_rotation_vector((w_b[0] * dt, w_b[1] * dt, w_b[2] * dt)))
+    norm = math.sqrt(step[0] * step[0] + step[1] * step[1] + step[2] * step[2] + step[3] * step[3])
+    q_new = (step[0] / norm, step[1] / norm, step[2] / norm, step[3] / norm)
+    # Error-state transition: F = I plus dp/dv, dv/dtheta = -R [a]x, dv/dba = -R, dtheta/dtheta = -[w]x,
+    # dtheta/dbg = -I, each times dt.
+    F = np.eye(N_ERR)
+    ax, ay, az = a_b[0], a_b[1], a_b[2]
+    wx, wy, wz = w_b[0], w_b[1], w_b[2]
+    for i in range(3):
+        F[i, 3 + i] = dt
+        F[6 + i, 12 + i] = -dt
+        r0, r1, r2 = R[i, 0], R[i, 1], R[i, 2]
+        # -R [a]x: row i of R times the skew matrix of a
+        F[3 + i, 6] = -(r1 * az - r2 * ay) * dt
+        F[3 + i, 7] = -(-r0 * az + r2 * ax) * dt
+        F[3 + i, 8] = -(r0 * ay - r1 * ax) * dt
+        for j in range(3):
+            F[3 + i, 9 + j] = -R[i, j] * dt
+    F[6, 7], F[6, 8] = wz * dt, -wy * dt
+    F[7, 6], F[7, 8] = -wz * dt, wx * dt
+    F[8, 6], F[8, 7] = wy * dt, -wx * dt
+    P_new = F @ P @ F.T
+    for i in range(N_ERR):
+        P_new[i, i] += q_diag[i]
+    # A sample per frame misses how the specific force moved within the frame: about half the change since the
+    # last sample, per axis (an engine lighting is tens of m/s^2 in a few frames); R diag(m) in NED.
+    missed = np.empty((3, 3))
+    for j in range(3):
+        m = 0.5 * (a_b[j] - specific_force_prev_b[j]) * dt
+        for i in range(3):
+            missed[i, j] = R[i, j] * m
+    for i in range(3):
+        for j in range(3):
+            P_new[3 + i, 3 + j] += (
+                missed[i, 0] * missed[j, 0] + missed[i, 1] * missed[j, 1] + missed[i, 2] * missed[j, 2]
+            )
+    # Round-off must not make it asymmetric.
+    P_sym = 0.5 * (P_new + P_new.T)
+    return p_new, v_new, q_new, P_sym, a_b, w_b
+
+
+@kernel
+def _correction(
+    P: np.ndarray, nu: np.ndarray, H: np.ndarray, R: np.ndarray, gate: float
+) -> tuple[float, np.ndarray, np.ndarray]:
+    """The normalised innovation test (over 1: outside the gate), the error-state correction and the corrected
+    covariance in Joseph form (it stays positive definite), symmetrised; compiled for the FSW's cycle."""
+    S = H @ P @ H.T + R
+    S_inv = np.linalg.inv(S)
+    test = float(nu @ S_inv @ nu) / gate
+    if test > 1.0:
+        return test, np.zeros(N_ERR), P
+    K = P @ H.T @ S_inv
+    dx = K @ nu
+    I_KH = np.eye(N_ERR) - K @ H
+    P_new = I_KH @ P @ I_KH.T + K @ R @ K.T
+    return test, dx, 0.5 * (P_new + P_new.T)

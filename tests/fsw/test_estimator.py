@@ -394,3 +394,61 @@ def test_the_history_keeps_the_newest_and_prefers_the_older_of_two_as_near() -> 
     slot = ring.nearest(1.25)  # as near to 1.0 as to 1.5
     assert slot is not None and ring.pos_vel(slot)[0][0] == 2.0
     assert ring.nearest(2.0) is None  # the newest: the filter's own estimate serves
+
+
+def _skew3(v: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+vec3 = st.tuples(*(st.floats(-50.0, 50.0),) * 3)
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    accel=vec3,
+    gyro=st.tuples(*(st.floats(-1.0, 1.0),) * 3),
+    previous=vec3,
+    euler=st.tuples(st.floats(-3.1, 3.1), st.floats(-1.5, 1.5), st.floats(-3.1, 3.1)),
+    seed=st.integers(0, 2**32 - 1),
+)
+def test_the_compiled_propagation_is_the_block_form_of_the_error_state_filter(
+    accel: tuple[float, float, float],
+    gyro: tuple[float, float, float],
+    previous: tuple[float, float, float],
+    euler: tuple[float, float, float],
+    seed: int,
+) -> None:
+    """The compiled step builds F element by element; this is the textbook block form it replaced, in numpy:
+    F = I + dt (dp/dv I, dv/dtheta -R[a]x, dv/dba -R, dtheta/dtheta -[w]x, dtheta/dbg -I), P' = F P F' + Q, plus
+    the missed in-frame change of the specific force. Agreement to round-off (relative 1e-9 of P's scale)."""
+    rng = np.random.default_rng(seed)
+    ekf = Ekf(SENSORS, MODEL, DT)
+    q0 = quat_from_euler_rad(*euler)
+    ekf.initialise(0.0, (10.0, -20.0, -3000.0), (50.0, 5.0, 80.0), q0, (2.0, 2.0, 3.0), 0.3, 0.01)
+    ekf.ba, ekf.bg = rng.normal(size=3) * 0.02, rng.normal(size=3) * 1e-4
+    A = rng.normal(size=(15, 15))
+    ekf.P = A @ A.T * 0.01 + np.eye(15) * 1e-3
+    ekf.specific_force_b = np.array(previous)
+    before = copy.deepcopy(ekf)
+    assert ekf.propagate(ImuReading(DT, accel, gyro, (0.2, 0.0, 0.4)), DT)
+
+    a_b = np.array(accel) - before.ba
+    w_b = np.array(gyro) - before.bg
+    R = np.array(rotation_matrix(before.q))
+    F = np.eye(15)
+    F[0:3, 3:6] = np.eye(3) * DT
+    F[3:6, 6:9] = -R @ _skew3(a_b) * DT
+    F[3:6, 9:12] = -R * DT
+    F[6:9, 6:9] = np.eye(3) - _skew3(w_b) * DT
+    F[6:9, 12:15] = -np.eye(3) * DT
+    P = F @ before.P @ F.T + np.diag(before._q_diag)
+    missed = R * (0.5 * (a_b - before.specific_force_b) * DT)
+    P[3:6, 3:6] += missed @ missed.T
+    acc_ned = R @ a_b + np.array([0.0, 0.0, MODEL.gravity_m_s2(-float(before.p[2]))])
+    scale = float(np.max(np.abs(P)))
+    assert np.allclose(ekf.P, 0.5 * (P + P.T), rtol=0.0, atol=1e-9 * scale)
+    assert np.allclose(ekf.P, ekf.P.T, rtol=0.0, atol=0.0)  # symmetric to the bit
+    assert np.allclose(ekf.v, before.v + acc_ned * DT, rtol=1e-12, atol=1e-9)
+    assert np.allclose(ekf.p, before.p + before.v * DT + 0.5 * acc_ned * DT * DT, rtol=1e-12, atol=1e-9)
+    assert np.array_equal(ekf.specific_force_b, a_b) and np.array_equal(ekf.omega_b, w_b)
+    assert math.isclose(math.sqrt(sum(c * c for c in ekf.q)), 1.0, abs_tol=1e-15)
