@@ -34,6 +34,7 @@ from multiprocessing.synchronize import Event as EventType  # noqa: E402
 import numpy as np  # noqa: E402
 
 from booster import protocol as p  # noqa: E402
+from booster.jit import JIT_ENV  # noqa: E402
 from booster.link import MavEndpoint, MavMessage, UdpTransport, mavlink  # noqa: E402
 from booster.mission import Mission, load_mission  # noqa: E402
 from booster.protocol import N_CHANNELS, Channel, validate_controls  # noqa: E402
@@ -558,8 +559,7 @@ print(json.dumps(figures))
 """
 
 
-def bench_memory() -> None:
-    heading("4. Peak memory (thesis_openloop open-loop run, fresh subprocess)")
+def _memory_child(jit: bool) -> dict[str, float]:
     command = [sys.executable, "-c", MEMORY_CHILD, str(REPO_ROOT), str(THESIS_OPENLOOP)]
     # Linux carries a parent's ru_maxrss over fork + exec into the child (the high-water mark survives exec),
     # so a direct child would report at least this benchmark's own footprint. Launching it from a small
@@ -567,19 +567,27 @@ def bench_memory() -> None:
     sh = shutil.which("sh")
     if sh is not None:
         command = [sh, "-c", '"$0" "$@"; exit $?', *command]
-    done = subprocess.run(
-        command,
-        capture_output=True,
-        text=True,
-        check=True,
+    env = {**os.environ, JIT_ENV: "1" if jit else "0"}
+    done = subprocess.run(command, capture_output=True, text=True, check=True, env=env)
+    figures: dict[str, float] = json.loads(done.stdout.strip().splitlines()[-1])
+    return figures
+
+
+def bench_memory() -> None:
+    heading("4. Peak memory (thesis_openloop open-loop run, fresh subprocess)")
+    print(f"  compiled: the default; plain Python: {JIT_ENV}=0 (no numba, whose LLVM runtime costs ~110 MB)")
+    jit, plain = _memory_child(True), _memory_child(False)
+    print(f"  {'':48s} {'compiled':>12s} {'plain Python':>14s}  target")
+    print("  " + "-" * (WIDTH - 2))
+    rows = (
+        ("ru_maxrss, bare interpreter", "base", ""),
+        ("ru_maxrss, after imports + mission load", "imports", ""),
+        ("ru_maxrss, after the run (peak)", "peak", f"< {TARGET_PEAK_MEMORY_MB:g} MB"),
+        ("VmHWM (/proc/self/status), same point", "hwm", "cross-check"),
+        ("tracemalloc peak of Python allocations", "traced_peak", "during one run"),
     )
-    m = json.loads(done.stdout.strip().splitlines()[-1])
-    table_header()
-    row("ru_maxrss, bare interpreter", f"{m['base']:.1f} MiB")
-    row("ru_maxrss, after imports + mission load", f"{m['imports']:.1f} MiB")
-    row("ru_maxrss, after the run (peak)", f"{m['peak']:.1f} MiB", f"< {TARGET_PEAK_MEMORY_MB:g} MB")
-    row("VmHWM (/proc/self/status), same point", f"{m['hwm']:.1f} MiB", "", "cross-check")
-    row("tracemalloc peak of Python allocations", f"{m['traced_peak']:.1f} MiB", "", "during one run")
+    for label, key, note in rows:
+        print(f"  {label:48s} {jit[key]:8.1f} MiB {plain[key]:10.1f} MiB  {note}")
 
 
 # --- 5. profile -------------------------------------------------------------------------------------------

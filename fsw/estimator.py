@@ -393,11 +393,11 @@ def _propagate(
 ) -> tuple[np.ndarray, np.ndarray, Quat, np.ndarray, np.ndarray, np.ndarray]:
     """One IMU step of the nominal state and the error covariance; returns (p, v, q, P, specific force, rate),
     all new (compiled: as numpy calls on 3-vectors and 15 x 15 blocks it was the FSW's largest cost)."""
-    a_b = np.empty(3)
-    w_b = np.empty(3)
-    for i in range(3):
-        a_b[i] = accel_b_m_s2[i] - ba[i]
-        w_b[i] = gyro_b_rad_s[i] - bg[i]
+    # Unpacked, not indexed: a sample of ints and floats (a test's, never the wire's) is a tuple of mixed types.
+    f_x, f_y, f_z = accel_b_m_s2
+    g_x, g_y, g_z = gyro_b_rad_s
+    a_b = np.array((f_x - ba[0], f_y - ba[1], f_z - ba[2]))
+    w_b = np.array((g_x - bg[0], g_y - bg[1], g_z - bg[2]))
     qw, qx, qy, qz = q
     R = np.empty((3, 3))
     R[0, 0] = 1.0 - 2.0 * (qy * qy + qz * qz)
