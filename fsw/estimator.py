@@ -190,6 +190,7 @@ class Ekf:
         self._history = StateHistory(max(2, round(HISTORY_S / dt)))
         self._gps_rejected_since: float | None = None
         self._last_gps_accept_s: float | None = None
+        _warm_up()
 
     # --- set-up ---------------------------------------------------------------------------------------
     def initialise(
@@ -472,3 +473,14 @@ def _correction(
     I_KH = np.eye(N_ERR) - K @ H
     P_new = I_KH @ P @ I_KH.T + K @ R @ K.T
     return test, dx, 0.5 * (P_new + P_new.T)
+
+
+def _warm_up() -> None:
+    """Compile the kernels (or load them from the cache: a few tenths of a second) before the loop runs, not in
+    its first cycle (in real time, a missed deadline)."""
+    eye, zero = np.eye(N_ERR), np.zeros(3)
+    _propagate(zero, zero, (1.0, 0.0, 0.0, 0.0), zero, zero, eye, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), zero,
+               np.zeros(N_ERR), 9.8, 0.01)  # fmt: skip
+    H = np.zeros((1, N_ERR))
+    H[0, 2] = 1.0
+    _correction(eye, np.zeros(1), H, np.eye(1), 1.0)

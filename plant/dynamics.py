@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from booster.jit import kernel
+from booster.jit import JIT_ENABLED, kernel
 from booster.mission import Mission
 from plant.atmosphere import ATMOSPHERE_CODES, AirState, air_by_code, atmosphere_model
 from plant.body_aero import BodyAeroModel, BodyAeroParams, body_aero_wrench
@@ -105,6 +105,33 @@ def _packed(inp: StepInputs) -> InputsTuple:
     )
 
 
+# The kernels' state vectors: arrays when compiled; lists of floats as plain Python (BOOSTER_JIT=0), where an
+# array's elements would be numpy scalars, each operation on them several times slower than on a float.
+if JIT_ENABLED:
+
+    @kernel
+    def _new_state() -> np.ndarray:
+        return np.empty(STATE_SIZE)
+
+    def _as_state(y: list[float]) -> np.ndarray:
+        return np.array(y, dtype=float)
+
+    def _as_list(y: np.ndarray) -> list[float]:
+        values: list[float] = y.tolist()
+        return values
+
+else:
+
+    def _new_state() -> np.ndarray:
+        return [0.0] * STATE_SIZE  # type: ignore[return-value]  # a list stands in for the array
+
+    def _as_state(y: list[float]) -> np.ndarray:
+        return list(y)  # type: ignore[return-value]
+
+    def _as_list(y: np.ndarray) -> list[float]:
+        return list(y)
+
+
 @kernel
 def terms(y: np.ndarray, inp: InputsTuple, model: ModelParams, with_air: bool) -> tuple[np.ndarray, TermsTuple]:
     """The state derivative and the terms behind it, pure in (state, inputs, model)."""
@@ -191,7 +218,7 @@ def terms(y: np.ndarray, inp: InputsTuple, model: ModelParams, with_air: bool) -
             mz += gmz
 
     inv_m = 1.0 / mass
-    dy = np.empty(STATE_SIZE)
+    dy = _new_state()
     dy[POS_N] = vn
     dy[POS_E] = ve
     dy[POS_D] = vd
@@ -227,7 +254,7 @@ def rk4(y: np.ndarray, inp: InputsTuple, model: ModelParams, h: float) -> np.nda
     """Classic fourth-order Runge-Kutta over one step, the quaternion renormalised at the end."""
     k1 = terms(y, inp, model, False)[0]
     half = 0.5 * h
-    stage = np.empty(STATE_SIZE)
+    stage = _new_state()
     for i in range(STATE_SIZE):
         stage[i] = y[i] + half * k1[i]
     k2 = terms(stage, inp, model, False)[0]
@@ -238,7 +265,7 @@ def rk4(y: np.ndarray, inp: InputsTuple, model: ModelParams, h: float) -> np.nda
         stage[i] = y[i] + h * k3[i]
     k4 = terms(stage, inp, model, False)[0]
     sixth = h / 6.0
-    out = np.empty(STATE_SIZE)
+    out = _new_state()
     for i in range(STATE_SIZE):
         out[i] = y[i] + sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
     _normalise_quaternion(out)
@@ -279,13 +306,10 @@ class RigidBodyModel:
         rk4(y, _packed(idle), self.params, 1e-3)
 
     def derivative(self, y: list[float], inp: StepInputs) -> list[float]:
-        dy: list[float] = terms(np.array(y, dtype=float), _packed(inp), self.params, False)[0].tolist()
-        return dy
+        return _as_list(terms(_as_state(y), _packed(inp), self.params, False)[0])
 
     def loads(self, y: list[float], inp: StepInputs) -> Loads:
-        _, (fx, fy, fz, mx, my, mz, u, v, w, x_cm, g, *air) = terms(
-            np.array(y, dtype=float), _packed(inp), self.params, True
-        )
+        _, (fx, fy, fz, mx, my, mz, u, v, w, x_cm, g, *air) = terms(_as_state(y), _packed(inp), self.params, True)
         state = AirState(*air)
         inv_m = 1.0 / max(y[MASS], self.params[4])
         airspeed = math.sqrt(u * u + v * v + w * w)
@@ -306,5 +330,4 @@ class RigidBodyModel:
 
 def rk4_step(model: RigidBodyModel, y: list[float], inp: StepInputs, h: float) -> list[float]:
     """Classic fourth-order Runge-Kutta over one step, the quaternion renormalised at the end."""
-    out: list[float] = rk4(np.array(y, dtype=float), _packed(inp), model.params, h).tolist()
-    return out
+    return _as_list(rk4(_as_state(y), _packed(inp), model.params, h))
