@@ -37,25 +37,20 @@ class MassModel:
     """Precomputes the line of eq. 37 so that each evaluation is a handful of multiplications."""
 
     def __init__(self, vehicle: Vehicle) -> None:
-        self._slope_m_per_kg = (vehicle.x_cm_full_m - vehicle.x_cm_empty_m) / (
-            vehicle.mass_full_kg - vehicle.dry_mass_kg
-        )
-        self._x_cm_empty_m = vehicle.x_cm_empty_m
-        self._dry_mass_kg = vehicle.dry_mass_kg
-        self._radius_sq_m2 = vehicle.radius_m**2
-        self._length_m = vehicle.length_m
-        self._cylinder_per_kg = (3.0 * self._radius_sq_m2 + vehicle.length_m**2) / 12.0
+        slope_m_per_kg = (vehicle.x_cm_full_m - vehicle.x_cm_empty_m) / (vehicle.mass_full_kg - vehicle.dry_mass_kg)
+        radius_sq_m2 = vehicle.radius_m**2
         self.params: MassParams = (
-            self._dry_mass_kg,
-            self._x_cm_empty_m,
-            self._slope_m_per_kg,
-            self._radius_sq_m2,
-            self._length_m,
-            self._cylinder_per_kg,
+            vehicle.dry_mass_kg,
+            vehicle.x_cm_empty_m,
+            slope_m_per_kg,
+            radius_sq_m2,
+            vehicle.length_m,
+            (3.0 * radius_sq_m2 + vehicle.length_m**2) / 12.0,
         )
 
     def x_cm_m(self, mass_kg: float) -> float:
-        return self._x_cm_empty_m + self._slope_m_per_kg * (mass_kg - self._dry_mass_kg)
+        x_cm: float = mass_properties(self.params, mass_kg)[0]
+        return x_cm
 
     def at(self, mass_kg: float) -> MassProperties:
         x_cm, ixx, iyy = mass_properties(self.params, mass_kg)
