@@ -79,10 +79,6 @@ class InnovationStats:
     bad_frames: int = 0
 
 
-_EYE3 = np.eye(3)
-_EYE3.flags.writeable = False
-
-
 def _skew(v: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 

@@ -141,7 +141,6 @@ def grid_fin_wrench(
 
 class GridFinModel:
     def __init__(self, fins: GridFins) -> None:
-        self._fins = fins
         # Eq. 28: pressure drag and interference drag do not depend on the flow.
         ca_fixed = fins.wet_area_m2 * fins.thickness_m / (
             2.0 * fins.reference_area_m2 * fins.chord_m
