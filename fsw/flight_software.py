@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from booster.frames import Vec3, quat_from_euler_rad, rotation_matrix, thesis_pitch_rad
+from booster.frames import Vec3, quat_from_euler_rad, rotation_matrix, thesis_pitch_rad, tilt_rad
 from booster.mission import Mission
 from booster.protocol import N_CHANNELS, Channel, FlightMode
 from fsw.allocation import FIN, GAS, GIMBAL, N_U, FlightCondition, PinvAllocator, QpAllocator, effectiveness
@@ -29,6 +29,8 @@ from fsw.sequencer import (
     landing_burn_due,
     legs_due,
     separation_clear,
+    stopped_above_deck,
+    tilt_abort_due,
     touched_down,
 )
 from fsw.vehicle_model import VehicleModel, air_density_kg_m3, speed_of_sound_m_s
@@ -365,8 +367,14 @@ class FlightSoftware:
     def _sequence_touchdown(self, nav: NavState) -> None:
         """The end of every flight, whatever flew it: touchdown from the landing burn, safed after it."""
         seq, t = self.sequencer, self.t_s
-        if seq.mode == FlightMode.LANDING_BURN and touched_down(nav, self.params, self.plant_touchdown):
+        burning = seq.mode == FlightMode.LANDING_BURN
+        if burning and touched_down(nav, self.params, self.plant_touchdown):
             seq.enter(FlightMode.LANDED, t, "touchdown")
+        elif burning and stopped_above_deck(nav, self.params):
+            h, vz = nav.feet_height_m(), float(nav.vel_ned_m_s[2])
+            seq.enter(FlightMode.LANDED, t, f"stopped {h:.2f} m above the deck ({vz:+.2f} m/s): engine cut, dropped")
+        elif burning and tilt_abort_due(nav, self.params):
+            seq.enter(FlightMode.ABORT, t, f"tilt {math.degrees(tilt_rad(nav.q_wxyz)):.0f} deg in the landing burn")
         elif seq.mode == FlightMode.LANDED and seq.time_in_mode(t) >= LANDED_TO_SAFED_S:
             seq.armed = False
             seq.enter(FlightMode.SAFED, t, "safed after touchdown")

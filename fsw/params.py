@@ -35,6 +35,8 @@ _DEFS: Final = (
     ParamDef("SEQ_LEGS_ALT_M", 700.0, 50.0, 5000.0, "m", "legs deploy below this height of the feet"),
     ParamDef("SEQ_TD_ALT_M", 0.0, -1.0, 5.0, "m", "feet height counted as on the deck (the legs report contact too)"),
     ParamDef("SEQ_TD_VZ", 3.0, 0.1, 10.0, "m/s", "descent speed below which a deck contact is a landing"),
+    ParamDef("SEQ_DROP_H_M", 1.0, 0.0, 5.0, "m", "feet height under which a stage stopped above the deck is dropped"),
+    ParamDef("SEQ_DROP_VZ", 0.2, -1.0, 1.0, "m/s", "descent speed counted as stopped above the deck"),
     ParamDef("SEQ_ABORT_TILT", 60.0, 10.0, 180.0, "deg", "tilt in the landing burn that aborts"),
     # --- guidance ---------------------------------------------------------------------------------------
     ParamDef("GDN_ENTRY_ENG", 3.0, 1.0, 3.0, "", "engines lit in the entry burn (1 or 3)"),

@@ -8,6 +8,7 @@ import math
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
+from booster.frames import tilt_rad
 from booster.protocol import FlightMode
 from fsw.guidance import NavState
 from fsw.params import ParamStore
@@ -69,6 +70,21 @@ def touched_down(nav: NavState, params: ParamStore, plant_says_touchdown: bool) 
     """LANDING_BURN -> LANDED: the feet at the deck and slow, or the contact reported by the vehicle's legs."""
     at_deck = nav.feet_height_m() <= params["SEQ_TD_ALT_M"] and float(nav.vel_ned_m_s[2]) <= params["SEQ_TD_VZ"]
     return at_deck or plant_says_touchdown
+
+
+def stopped_above_deck(nav: NavState, params: ParamStore) -> bool:
+    """LANDING_BURN -> LANDED with the engine cut: a stage that cannot hover and stops above the deck climbs
+    away at its throttle floor until its propellant is gone, then falls from a kilometre or more, anywhere.
+    Within SEQ_DROP_H_M of the deck, all but stopped, it is dropped instead: from 1 m it meets the deck at
+    4.4 m/s, a hard landing on the legs (from 0.2 m, 2 m/s: inside the touchdown limit)."""
+    stopped = float(nav.vel_ned_m_s[2]) <= params["SEQ_DROP_VZ"]
+    return stopped and nav.feet_height_m() <= params["SEQ_DROP_H_M"]
+
+
+def tilt_abort_due(nav: NavState, params: ParamStore) -> bool:
+    """LANDING_BURN -> ABORT: tilted past SEQ_ABORT_TILT the burn no longer brakes the fall, it pushes the
+    stage sideways (towards the ship, perhaps): the engines are cut."""
+    return tilt_rad(nav.q_wxyz) > math.radians(params["SEQ_ABORT_TILT"])
 
 
 def legs_due(nav: NavState, params: ParamStore) -> bool:

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any
 
 import numpy as np
 import pytest
 
+from booster.frames import quat_from_euler_rad
 from booster.protocol import FlightMode
 from fsw.guidance import NavState
 from fsw.params import ParamStore
@@ -24,6 +26,8 @@ from fsw.sequencer import (
     landing_burn_due,
     legs_due,
     separation_clear,
+    stopped_above_deck,
+    tilt_abort_due,
     touched_down,
 )
 
@@ -42,6 +46,12 @@ def nav(alt_m: float = 3000.0, vel: tuple[float, float, float] = (0.0, 0.0, 100.
         x_cm_m=x_cm_m,
         specific_force_ned_m_s2=np.array([0.0, 0.0, -9.8]),
     )
+
+
+def tilted(tilt_deg: float, base: NavState) -> NavState:
+    """`base` with its axis tilted `tilt_deg` from the vertical (a pitch of 90 deg is upright)."""
+    q = quat_from_euler_rad(0.0, math.radians(90.0 - tilt_deg), 0.0)
+    return dataclasses.replace(base, q_wxyz=q)
 
 
 def above(x: float) -> float:
@@ -112,6 +122,25 @@ def test_landing_burn_due_not_above_the_ceiling() -> None:
     ceiling = P["SEQ_LAND_MAX_ALT"]
     assert landing_burn_due(True, nav(ceiling + X_CM), P)  # feet exactly at the ceiling
     assert not landing_burn_due(True, nav(above(ceiling + X_CM)), P)
+
+
+def test_stopped_above_deck_at_its_thresholds() -> None:
+    drop_h, stop_vz = P["SEQ_DROP_H_M"], P["SEQ_DROP_VZ"]
+    at_drop = drop_h + X_CM
+    assert stopped_above_deck(nav(at_drop, vel=(0.0, 0.0, stop_vz)), P)  # both thresholds count (<=)
+    assert not stopped_above_deck(nav(above(at_drop), vel=(0.0, 0.0, stop_vz)), P)  # too high to drop
+    assert not stopped_above_deck(nav(at_drop, vel=(0.0, 0.0, above(stop_vz))), P)  # still descending
+    assert stopped_above_deck(nav(X_CM + 0.3, vel=(0.0, 0.0, -0.8)), P)  # climbing away: dropped too
+    # A normal touchdown, at 1-1.6 m/s, never looks stopped on the way down.
+    assert not stopped_above_deck(nav(X_CM + 0.05, vel=(0.0, 0.0, 1.0)), P)
+
+
+def test_tilt_abort_past_its_threshold() -> None:
+    limit = P["SEQ_ABORT_TILT"]
+    assert tilt_abort_due(tilted(limit + 0.01, nav()), P)
+    assert not tilt_abort_due(tilted(limit - 0.01, nav()), P)
+    assert not tilt_abort_due(tilted(5.0, nav()), P)  # a landing burn's lean
+    assert tilt_abort_due(tilted(180.0, nav()), P)  # nose down
 
 
 def test_touched_down_at_its_thresholds() -> None:
@@ -320,3 +349,37 @@ def test_a_whole_flight_is_recorded_in_order() -> None:
     # The pending list and the history hold the same records; draining one leaves the other.
     seq.pending.clear()
     assert seq.history == expected
+
+
+# ======================================== wiring ===========================================================
+def _in_landing_burn() -> Any:
+    from fsw.flight_software import FlightSoftware
+    from tests.conftest import make_mission
+
+    fsw = FlightSoftware(make_mission("terminal_descent"), ParamStore())
+    fsw.sequencer.enter(FlightMode.LANDING_BURN, 30.0, "test")
+    return fsw
+
+
+def test_a_stage_stopped_above_the_deck_has_its_engine_cut() -> None:
+    fsw = _in_landing_burn()
+    upright = tilted(0.0, nav(X_CM + 0.6, vel=(0.0, 0.0, 0.0)))
+    fsw._sequence_touchdown(upright)
+    assert fsw.sequencer.mode == FlightMode.LANDED
+    assert "stopped 0.60 m above the deck" in fsw.sequencer.history[-1].reason
+    fsw._nav = upright
+    fsw.task_guide()
+    assert fsw.engines == 0 and fsw.thrust_cmd_n == 0.0
+
+
+def test_a_stage_still_descending_above_the_deck_keeps_burning() -> None:
+    fsw = _in_landing_burn()
+    fsw._sequence_touchdown(tilted(0.0, nav(X_CM + 0.6, vel=(0.0, 0.0, 1.2))))
+    assert fsw.sequencer.mode == FlightMode.LANDING_BURN
+
+
+def test_a_stage_tilted_past_the_limit_in_the_landing_burn_aborts() -> None:
+    fsw = _in_landing_burn()
+    fsw._sequence_touchdown(tilted(P["SEQ_ABORT_TILT"] + 1.0, nav(500.0)))
+    assert fsw.sequencer.mode == FlightMode.ABORT
+    assert "tilt 61 deg in the landing burn" in fsw.sequencer.history[-1].reason
