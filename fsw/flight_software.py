@@ -365,7 +365,8 @@ class FlightSoftware:
             self._sequence_touchdown(nav)
 
     def _sequence_touchdown(self, nav: NavState) -> None:
-        """The end of every flight, whatever flew it: touchdown from the landing burn, safed after it."""
+        """The end of every flight, whatever flew it: touchdown from the landing burn (or a drop from just above
+        the deck, or an abort past the tilt limit), safed after it."""
         seq, t = self.sequencer, self.t_s
         burning = seq.mode == FlightMode.LANDING_BURN
         if burning and touched_down(nav, self.params, self.plant_touchdown):
