@@ -131,7 +131,7 @@ def test_stopped_above_deck_at_its_thresholds() -> None:
     assert not stopped_above_deck(nav(above(at_drop), vel=(0.0, 0.0, stop_vz)), P)  # too high to drop
     assert not stopped_above_deck(nav(at_drop, vel=(0.0, 0.0, above(stop_vz))), P)  # still descending
     assert stopped_above_deck(nav(X_CM + 0.3, vel=(0.0, 0.0, -0.8)), P)  # climbing away: dropped too
-    # A normal touchdown, at 1-1.6 m/s, never looks stopped on the way down.
+    # A normal touchdown, at 1.2-1.9 m/s (20 seeds of f9_downrange), never looks stopped on the way down.
     assert not stopped_above_deck(nav(X_CM + 0.05, vel=(0.0, 0.0, 1.0)), P)
 
 
