@@ -15,6 +15,7 @@ Both report the moment they achieved and what they could not allocate.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
@@ -129,7 +130,8 @@ def _bounds(eff: Effectiveness, u_prev: np.ndarray, dt: float) -> tuple[np.ndarr
 
 def _request(moment_n_m: np.ndarray) -> tuple[np.ndarray, bool]:
     """A non-finite request is refused: zero moment asked, and flagged."""
-    if np.isfinite(moment_n_m).all():
+    mx, my, mz = float(moment_n_m[0]), float(moment_n_m[1]), float(moment_n_m[2])
+    if math.isfinite(mx) and math.isfinite(my) and math.isfinite(mz):
         return moment_n_m, True
     return np.zeros(3), False
 

@@ -98,33 +98,50 @@ class DisturbanceObserver:
     def __init__(self, tau_s: float) -> None:
         self.tau_s = tau_s
         self.estimate = np.zeros(3)
-        self._last_omega: np.ndarray | None = None
-        self._last_applied = np.zeros(3)
+        self._last_omega: tuple[float, float, float] | None = None
+        self._last_applied = (0.0, 0.0, 0.0)
         self.rejected = 0
 
     def reset(self) -> None:
         self.estimate = np.zeros(3)
         self._last_omega = None
-        self._last_applied = np.zeros(3)
+        self._last_applied = (0.0, 0.0, 0.0)
 
     def update(self, omega_b_rad_s: np.ndarray, inertia_kg_m2: tuple[float, float, float], dt: float) -> np.ndarray:
-        omega = np.asarray(omega_b_rad_s, dtype=float)
-        if not _finite(omega) or not math.isfinite(dt) or dt <= 0.0:
+        # In floats, element by element as numpy would (the same IEEE operations): its per-call cost on 3-vectors
+        # was most of this.
+        w0, w1, w2 = float(omega_b_rad_s[0]), float(omega_b_rad_s[1]), float(omega_b_rad_s[2])
+        if not (math.isfinite(w0) and math.isfinite(w1) and math.isfinite(w2)) or not math.isfinite(dt) or dt <= 0.0:
             self.rejected += 1
             self._last_omega = None  # the next good sample starts the difference afresh
             return self.estimate
-        if self._last_omega is not None:
-            inertia = np.array(inertia_kg_m2)
-            felt = inertia * (omega - self._last_omega) / dt + cross3(omega, inertia * omega)
+        last = self._last_omega
+        if last is not None:
+            i0, i1, i2 = float(inertia_kg_m2[0]), float(inertia_kg_m2[1]), float(inertia_kg_m2[2])
+            h0, h1, h2 = i0 * w0, i1 * w1, i2 * w2  # I omega
+            felt = (
+                i0 * (w0 - last[0]) / dt + (w1 * h2 - w2 * h1),
+                i1 * (w1 - last[1]) / dt + (w2 * h0 - w0 * h2),
+                i2 * (w2 - last[2]) / dt + (w0 * h1 - w1 * h0),
+            )
             alpha = dt / (self.tau_s + dt)
-            self.estimate = self.estimate + alpha * (felt - self._last_applied - self.estimate)
-        self._last_omega = omega.copy()
+            e0, e1, e2 = (float(c) for c in self.estimate)
+            a0, a1, a2 = self._last_applied
+            self.estimate = np.array(
+                (
+                    e0 + alpha * (felt[0] - a0 - e0),
+                    e1 + alpha * (felt[1] - a1 - e1),
+                    e2 + alpha * (felt[2] - a2 - e2),
+                )
+            )
+        self._last_omega = (w0, w1, w2)
         return self.estimate
 
     def applied(self, moment_n_m: np.ndarray) -> None:
         """The moment the allocator says it produced this cycle (acts over the coming frame)."""
-        if _finite(moment_n_m):
-            self._last_applied = np.asarray(moment_n_m, dtype=float).copy()
+        m0, m1, m2 = float(moment_n_m[0]), float(moment_n_m[1]), float(moment_n_m[2])
+        if math.isfinite(m0) and math.isfinite(m1) and math.isfinite(m2):
+            self._last_applied = (m0, m1, m2)
 
 
 def pointing_error_b(q: Quat, x_des_ned: Vec3) -> tuple[np.ndarray, float]:

@@ -42,6 +42,7 @@ PREDICT_PERIOD_S = 0.5  # a new impact prediction this often (each takes about 2
 # 1e-3 rad/s^2, saturated for many seconds, it overshoots and drifts where the PID's rate shaping does not
 # (the flip in tests; after the entry burn, above 50 km, it lost 4 of 16 f9 flights before this limit).
 PID_ONLY_MODES = frozenset({FlightMode.COAST, FlightMode.FLIP})
+_ENGINES, _THROTTLE = int(Channel.ENGINES), int(Channel.THROTTLE)  # plain ints: an IntEnum compares slowly
 GEOPOTENTIAL_R_M = 6_356_766.0  # US76's radius for the geopotential altitude a barometer reports
 BARO_MAX_ALT_M = 20_000.0  # the ISA inversion a barometer uses is meaningful below this
 
@@ -566,8 +567,10 @@ class FlightSoftware:
         controls[Channel.FINS_DEPLOY] = 1.0 if self._fins_out() else 0.0
         controls[Channel.LEGS_DEPLOY] = 1.0 if self._legs_commanded else 0.0  # deployment latches
         # Never send what the plant would refuse: the limits are the wire's (booster.protocol).
-        self.controls = [min(1.0, max(-1.0, c)) if i not in (Channel.ENGINES,) else c for i, c in enumerate(controls)]
-        self.controls[Channel.THROTTLE] = min(1.0, max(0.0, self.controls[Channel.THROTTLE]))
+        clipped = [min(1.0, max(-1.0, c)) for c in controls]
+        clipped[_ENGINES] = controls[_ENGINES]  # a count, not a normalised value
+        clipped[_THROTTLE] = min(1.0, max(0.0, clipped[_THROTTLE]))
+        self.controls = clipped
 
     # --- derived ------------------------------------------------------------------------------------------
     def pitch_deg(self) -> float:

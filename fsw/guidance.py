@@ -360,14 +360,17 @@ class Guidance:
 
     def observe_wind(self, nav: NavState, dt_s: float, thrust_accel_ned_m_s2: np.ndarray | None = None) -> None:
         """One crossflow sample of the wind (fsw/wind_estimate.py), the thrust's specific force taken out."""
-        thrust = np.zeros(3) if thrust_accel_ned_m_s2 is None else thrust_accel_ned_m_s2
         gain = crossflow_gain_per_s(
             air_density_kg_m3(nav.alt_m), nav.speed_m_s, self._normal_area_per_rad_m2, nav.mass_kg
         )
-        axis = np.array(rotation_matrix(nav.q_wxyz))[:, 0]
-        sample = crossflow_wind(
-            nav.specific_force_ned_m_s2 - thrust, nav.vel_ned_m_s, axis, gain, float(np.linalg.norm(thrust))
-        )
+        r0, r1, r2 = rotation_matrix(nav.q_wxyz)
+        axis = np.array((r0[0], r1[0], r2[0]))  # body x in NED: R's first column
+        if thrust_accel_ned_m_s2 is None:
+            sample = crossflow_wind(nav.specific_force_ned_m_s2, nav.vel_ned_m_s, axis, gain)
+        else:
+            thrust = thrust_accel_ned_m_s2
+            size = math.sqrt(float(thrust[0]) ** 2 + float(thrust[1]) ** 2 + float(thrust[2]) ** 2)
+            sample = crossflow_wind(nav.specific_force_ned_m_s2 - thrust, nav.vel_ned_m_s, axis, gain, size)
         self.wind.update(sample, dt_s)
 
     def impact_error_m(self) -> np.ndarray:
@@ -409,16 +412,16 @@ class Guidance:
         self.observe_wind(nav, dt_s)
         axis = retrograde(nav)
         steering = self.steering
+        wanted = np.zeros(2)
         if steering is not None:
-            # Per axis: the constant and ramping pushes that bring the coast to the target, stopped sideways.
-            miss = np.vstack([self.target_ned_m[:2] - steering.pos_ned_m[:2], -steering.vel_ned_m_s[:2]])
-            try:
-                pushes = np.linalg.solve(steering.response, miss)
-                wanted = p["GDN_AERO_K"] * pushes[0]
-            except np.linalg.LinAlgError:
-                wanted = np.zeros(2)
-        else:
-            wanted = np.zeros(2)
+            # Per axis: the constant and ramping pushes that bring the coast to the target, stopped sideways; the
+            # constant one is flown. Cramer's rule on the 2 x 2 response (numpy's solve cost 30 us a cycle).
+            (r_pc, r_pr), (r_vc, r_vr) = steering.response.tolist()
+            det = r_pc * r_vr - r_pr * r_vc
+            if det != 0.0:
+                miss_p = self.target_ned_m[:2] - steering.pos_ned_m[:2]
+                miss_v = -steering.vel_ned_m_s[:2]
+                wanted = p["GDN_AERO_K"] * (r_vr * miss_p - r_pr * miss_v) / det
         miss_m = float(np.linalg.norm(self.impact_error_m()))
         size = float(np.linalg.norm(wanted))
         if size > p["GDN_AERO_MAXACC"]:

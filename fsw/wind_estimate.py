@@ -52,16 +52,25 @@ def crossflow_wind(
     uncertainty, the axis far from the vertical, or a result no weather gives)."""
     if not gain_per_s >= MIN_GAIN_PER_S + THRUST_ERROR_SHARE * thrust_accel_m_s2:
         return None
-    x = axis_ned / float(np.linalg.norm(axis_ned))
-    if abs(float(x[2])) < math.cos(MAX_AXIS_TILT_RAD):
+    # In floats: numpy's per-call cost on 3-vectors (lstsq above all) was a tenth of a flight-software cycle.
+    size = math.sqrt(float(axis_ned[0]) ** 2 + float(axis_ned[1]) ** 2 + float(axis_ned[2]) ** 2)
+    xn, xe, xd = float(axis_ned[0]) / size, float(axis_ned[1]) / size, float(axis_ned[2]) / size
+    if abs(xd) < math.cos(MAX_AXIS_TILT_RAD):
         return None
-    across = np.eye(3) - np.outer(x, x)
-    f_perp = across @ aero_specific_force_ned_m_s2
-    air_perp = -f_perp / gain_per_s
-    wind_perp = across @ vel_ned_m_s - air_perp
-    wind_ne, *_ = np.linalg.lstsq(across[:, :2], wind_perp, rcond=None)
-    if not (np.all(np.isfinite(wind_ne)) and float(np.linalg.norm(wind_ne)) <= MAX_WIND_M_S):
+    fn, fe, fd = (float(c) for c in aero_specific_force_ned_m_s2[:3])
+    vn, ve, vd = (float(c) for c in vel_ned_m_s[:3])
+    # Across the axis (I - x x^T): the force's part is the crossflow's, the velocity's less it the wind's.
+    f_along, v_along = xn * fn + xe * fe + xd * fd, xn * vn + xe * ve + xd * vd
+    bn = vn - xn * v_along + (fn - xn * f_along) / gain_per_s
+    be = ve - xe * v_along + (fe - xe * f_along) / gain_per_s
+    # The horizontal wind whose part across the axis is b, by least squares. b lies across the axis, so the
+    # normal equations reduce to the projector's horizontal 2 x 2 block, whose determinant is xd^2.
+    det = xd * xd
+    wind_n = ((1.0 - xe * xe) * bn + xn * xe * be) / det
+    wind_e = (xn * xe * bn + (1.0 - xn * xn) * be) / det
+    if not (math.isfinite(wind_n) and math.isfinite(wind_e) and math.hypot(wind_n, wind_e) <= MAX_WIND_M_S):
         return None
+    wind_ne = np.array((wind_n, wind_e))
     return CrossflowSample(wind_ne, gain_per_s)
 
 

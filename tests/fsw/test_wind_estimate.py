@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from fsw.wind_estimate import MIN_GAIN_PER_S, WindEstimator, crossflow_wind
@@ -46,6 +46,39 @@ def test_a_known_wind_is_recovered(
     assert sample is not None
     # Exact but for rounding: the model is the estimator's own, inverted by least squares.
     np.testing.assert_allclose(sample.wind_ne_m_s, wind[:2], atol=1e-9 * (1.0 + np.abs(vel).max() / gain))
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    force=st.tuples(*[st.floats(-5.0, 5.0)] * 3),
+    vel=st.tuples(st.floats(-20.0, 20.0), st.floats(-20.0, 20.0), st.floats(20.0, 300.0)),
+    tilt_deg=st.floats(0.0, 39.0),
+    azimuth_deg=st.floats(0.0, 360.0),
+    length=st.floats(0.1, 10.0),
+    gain=st.floats(0.05, 2.0),
+)
+def test_the_closed_form_is_the_least_squares_fit(
+    force: tuple[float, float, float],
+    vel: tuple[float, float, float],
+    tilt_deg: float,
+    azimuth_deg: float,
+    length: float,
+    gain: float,
+) -> None:
+    # Any force, not only the model's: the wind is the horizontal vector whose part across the axis fits the
+    # crossflow best, the definition numpy's lstsq solves. 1e-9 relative: rounding in a 2 x 2 with det >= 0.59.
+    axis = length * _axis(math.radians(tilt_deg), math.radians(azimuth_deg))
+    f, v = np.array(force), np.array(vel)
+    sample = crossflow_wind(f, v, axis, gain)
+    x = axis / np.linalg.norm(axis)
+    across = np.eye(3) - np.outer(x, x)
+    reference, *_ = np.linalg.lstsq(across[:, :2], across @ v + across @ f / gain, rcond=None)
+    assume(abs(float(np.linalg.norm(reference)) - 60.0) > 1e-6)  # MAX_WIND_M_S itself: either answer is right
+    if np.linalg.norm(reference) > 60.0:
+        assert sample is None
+        return
+    assert sample is not None
+    np.testing.assert_allclose(sample.wind_ne_m_s, reference, rtol=1e-9, atol=1e-9 * (1.0 + float(np.abs(v).max())))
 
 
 def test_what_cannot_be_told_is_refused() -> None:
