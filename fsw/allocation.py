@@ -23,6 +23,7 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
+from booster.jit import kernel
 from fsw.osqp_session import OsqpSession
 from fsw.vehicle_model import FINS, VehicleModel
 
@@ -119,20 +120,85 @@ class AllocationResult:
     ok: bool  # False: a non-finite request, or the QP failed and the clipped pseudo-inverse stood in
 
 
+@kernel
+def _bounds_kernel(u_prev: np.ndarray, step: np.ndarray, available: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each actuator's range this frame: its limits and what its rate allows; an unavailable one goes back to
+    neutral at its rate limit (u_prev less itself clipped to the step)."""
+    n = u_prev.shape[0]
+    low = np.empty(n)
+    high = np.empty(n)
+    for j in range(n):
+        u, d = u_prev[j], step[j]
+        if available[j]:
+            low[j] = max(-1.0, u - d)
+            high[j] = min(1.0, u + d)
+        else:
+            low[j] = high[j] = u - min(max(u, -d), d)
+    return low, high
+
+
 def _bounds(eff: Effectiveness, u_prev: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    step = eff.rate_per_s * dt
-    low = np.maximum(-1.0, u_prev - step)
-    high = np.minimum(1.0, u_prev + step)
-    # Unavailable: back to neutral at the rate limit (u_prev less itself clipped to the step).
-    parked = u_prev - np.minimum(np.maximum(u_prev, -step), step)
-    return np.where(eff.available, low, parked), np.where(eff.available, high, parked)
+    return _bounds_kernel(np.asarray(u_prev, dtype=float), eff.rate_per_s * dt, eff.available)
+
+
+@kernel
+def _qp_terms(
+    B: np.ndarray,
+    moment: np.ndarray,
+    u_prev: np.ndarray,
+    regularisation: np.ndarray,
+    w_rate: float,
+    rows: np.ndarray,
+    cols: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The QP's P (its upper triangle, in the set-up's CSC order) and q for min |B u - m|^2 + sum_i r_i u_i^2 +
+    w_r |u - u_prev|^2, scaled by the largest effectiveness so the solver sees numbers near one."""
+    n_rows, n = B.shape
+    scale = 1.0
+    for i in range(n_rows):
+        for j in range(n):
+            scale = max(scale, abs(B[i, j]))
+    Bn = B / scale
+    Px = np.empty(rows.shape[0])
+    for e in range(rows.shape[0]):
+        r, c = rows[e], cols[e]
+        acc = 0.0
+        for i in range(n_rows):
+            acc += Bn[i, r] * Bn[i, c]
+        Px[e] = 2.0 * (acc + regularisation[r]) if r == c else 2.0 * acc
+    q = np.empty(n)
+    for j in range(n):
+        acc = 0.0
+        for i in range(n_rows):
+            acc += Bn[i, j] * (moment[i] / scale)
+        q[j] = -2.0 * (acc + w_rate * u_prev[j])
+    return Px, q
+
+
+@kernel
+def _clipped_and_achieved(
+    x: np.ndarray, low: np.ndarray, high: np.ndarray, B: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, bool]:
+    """ADMM meets bounds to its tolerance only: the solution put inside them, the moment it gives, and whether
+    it was finite."""
+    n_rows, n = B.shape
+    u = np.empty(n)
+    finite = True
+    for j in range(n):
+        finite = finite and math.isfinite(x[j])
+        u[j] = min(max(x[j], low[j]), high[j])
+    achieved = np.zeros(n_rows)
+    for i in range(n_rows):
+        for j in range(n):
+            achieved[i] += B[i, j] * u[j]
+    return u, achieved, finite
 
 
 def _request(moment_n_m: np.ndarray) -> tuple[np.ndarray, bool]:
     """A non-finite request is refused: zero moment asked, and flagged."""
     mx, my, mz = float(moment_n_m[0]), float(moment_n_m[1]), float(moment_n_m[2])
     if math.isfinite(mx) and math.isfinite(my) and math.isfinite(mz):
-        return moment_n_m, True
+        return np.asarray(moment_n_m, dtype=float), True
     return np.zeros(3), False
 
 
@@ -174,28 +240,25 @@ class QpAllocator:
         )
         reg = np.full(N_U, self.w_effort + self.w_rate)
         reg[GIMBAL] = self.w_gimbal + self.w_rate
-        self._regularisation = np.diag(reg)
+        self._regularisation = reg  # the diagonal of P's regularisation
         self._fallback = PinvAllocator()
         self.failures = 0
 
     def allocate(self, moment_n_m: np.ndarray, eff: Effectiveness, u_prev: np.ndarray, dt: float) -> AllocationResult:
         started = time.perf_counter()
         moment_n_m, valid = _request(moment_n_m)
+        u_prev = np.asarray(u_prev, dtype=float)
         low, high = _bounds(eff, u_prev, dt)
-        scale = max(float(np.abs(eff.B).max()), 1.0)
-        Bn = eff.B / scale
-        mn = moment_n_m / scale
-        H = 2.0 * (Bn.T @ Bn + self._regularisation)
-        f = -2.0 * (Bn.T @ mn + self.w_rate * u_prev)
-        self._solver.update(Px=H[self._rows, self._cols], q=f, l=low, u=high)
+        B = np.asarray(eff.B, dtype=float)
+        Px, q = _qp_terms(B, moment_n_m, u_prev, self._regularisation, self.w_rate, self._rows, self._cols)
+        self._solver.update(Px=Px, q=q, l=low, u=high)
         result = self._solver.solve()  # a failed solve falls back, it does not raise
-        solved = result.status_val in _SOLVED
-        if not solved or result.x is None or not np.isfinite(result.x).all():
+        x = result.x if result.status_val in _SOLVED else None
+        u, achieved, finite = _clipped_and_achieved(x, low, high, B) if x is not None else (low, low, False)
+        if not finite:
             self.failures += 1
             fallback = self._fallback.allocate(moment_n_m, eff, u_prev, dt)
             return AllocationResult(
                 fallback.u, fallback.achieved_n_m, fallback.unallocated_n_m, time.perf_counter() - started, False
             )
-        u = np.minimum(np.maximum(result.x, low), high)  # ADMM meets bounds to its tolerance only
-        achieved = eff.B @ u
         return AllocationResult(u, achieved, moment_n_m - achieved, time.perf_counter() - started, valid)

@@ -1,6 +1,9 @@
 """`booster fsw`: the fixed-rate executive. The only FSW module with sockets and clocks.
 
-One cycle per frame, its tasks in data-flow order from one table (task, divider, budget), every cycle timed.
+One cycle per frame, its tasks in data-flow order from one table (task, divider, budget, phase), every cycle
+timed. The control phase ends with the actuator answer; the background phase (the impact prediction and the
+10 Hz landing plan, whose results the next cycle's guidance reads) runs after it, while the plant steps, as a
+slow rate group does beside the fast one: a landing-plan solve (about 1.5 ms) then delays no answer.
 Lockstep: one cycle per HIL_SENSOR frame, answered with HIL_ACTUATOR_CONTROLS for that frame; a frame the
 plant resends (our answer was lost) gets the same answer again, not a second cycle. Until separation the
 frames are answered at most at the wall-clock rate, so a vehicle waiting on the pad for its operator does not
@@ -45,6 +48,7 @@ class Task:
     divider: int  # runs every `divider` cycles
     budget_ms: float
     run: Callable[[], None]
+    background: bool = False  # after the actuator answer: its result is the next cycle's
 
 
 @dataclass(slots=True)
@@ -60,6 +64,7 @@ class LoopStats:
     cycles: int = 0
     deadline_misses: int = 0
     exec_s: array[float] = field(default_factory=lambda: array("d"))
+    answer_s: array[float] = field(default_factory=lambda: array("d"))  # the control phase: frame to answer
     jitter_s: array[float] = field(default_factory=lambda: array("d"))
     alloc_s: array[float] = field(default_factory=lambda: array("d"))
     tasks: dict[str, TaskStats] = field(default_factory=dict)
@@ -78,6 +83,8 @@ class LoopStats:
             "exec_time_p50_ms": pct(self.exec_s, 50),
             "exec_time_p99_ms": pct(self.exec_s, 99),
             "exec_time_max_ms": pct(self.exec_s, 100),
+            "answer_time_p50_ms": pct(self.answer_s, 50),
+            "answer_time_p99_ms": pct(self.answer_s, 99),
             "jitter_p99_ms": pct(self.jitter_s, 99),
             "alloc_solve_p50_ms": pct(self.alloc_s, 50),
             "alloc_solve_p99_ms": pct(self.alloc_s, 99),
@@ -259,12 +266,12 @@ class Executive:
         self.tasks = (
             Task("read_sensors", 1, 0.1, self._task_read_sensors),
             Task("estimate", 1, 0.8, fsw.task_estimate),
-            Task("predict", 1, 1.0, fsw.task_predict),
-            Task("plan", 10, 5.0, fsw.task_plan),
             Task("sequence", 1, 0.1, fsw.task_sequence),
             Task("guide", 1, 0.2, fsw.task_guide),
             Task("control_allocate", 1, 0.8, fsw.task_control_and_allocate),
             Task("command", 1, 0.1, fsw.task_command),
+            Task("predict", 1, 1.0, fsw.task_predict, background=True),
+            Task("plan", 10, 5.0, fsw.task_plan, background=True),
         )
         for task in self.tasks:
             self.stats.tasks[task.name] = TaskStats()
@@ -276,10 +283,11 @@ class Executive:
         if frame is not None:
             self.fsw.on_imu(frame.imu, frame.pressure_alt_m)
 
-    def _cycle(self) -> float:
+    def _cycle(self, background: bool = False) -> float:
+        """One phase of the cycle (module docstring): the control tasks, or the background ones."""
         started = self.clock()
         for task in self.tasks:
-            if self._cycle_index % task.divider:
+            if task.background != background or self._cycle_index % task.divider:
                 continue
             t0 = time.perf_counter()
             task.run()
@@ -290,7 +298,9 @@ class Executive:
             s.max_s = max(s.max_s, elapsed)
             if elapsed * 1e3 > task.budget_ms:
                 s.over_budget += 1
-        self._cycle_index += 1
+        if background:
+            self._cycle_index += 1
+            return self.clock() - started
         self._announce_transitions()
         if self.fsw.sequencer.in_flight or self.fsw.sequencer.mode in (FlightMode.LANDED, FlightMode.ABORT):
             self.stats.alloc_s.append(self.fsw.out.alloc_solve_s)
@@ -424,12 +434,14 @@ class Executive:
         )
 
     def _finish_frame(self, lockstep: bool) -> None:
-        exec_s = self._cycle()
+        control_s = self._cycle()
+        self._answer(lockstep)
+        exec_s = control_s + self._cycle(background=True)  # the whole cycle's work, both phases
         self.stats.cycles += 1
         self.stats.exec_s.append(exec_s)
+        self.stats.answer_s.append(control_s)
         if lockstep and exec_s > self.fsw.frame_dt_s:
             self.stats.deadline_misses += 1  # in real time the loop itself counts a late period, once
-        self._answer(lockstep)
         if self.fsw.separated and self._frame is not None:
             self.nav_log.append(self.fsw, self._frame.time_usec, exec_s)
         self._transmit()

@@ -13,7 +13,7 @@ import numpy as np
 from booster.frames import Vec3, quat_from_euler_rad, rotation_matrix, thesis_pitch_rad, tilt_rad
 from booster.mission import Mission
 from booster.protocol import N_CHANNELS, Channel, FlightMode
-from fsw.allocation import FIN, GAS, GIMBAL, N_U, FlightCondition, PinvAllocator, QpAllocator, effectiveness
+from fsw.allocation import GIMBAL, N_U, FlightCondition, PinvAllocator, QpAllocator, effectiveness
 from fsw.attitude_mpc import AttitudeMpc, MpcSettings
 from fsw.control import AttitudeController, AttitudeGains, DisturbanceObserver, attitude_gains
 from fsw.estimator import AltitudeReading, Ekf, GpsReading, ImuReading
@@ -43,6 +43,23 @@ PREDICT_PERIOD_S = 0.5  # a new impact prediction this often (each takes about 2
 # (the flip in tests; after the entry burn, above 50 km, it lost 4 of 16 f9 flights before this limit).
 PID_ONLY_MODES = frozenset({FlightMode.COAST, FlightMode.FLIP})
 _ENGINES, _THROTTLE = int(Channel.ENGINES), int(Channel.THROTTLE)  # plain ints: an IntEnum compares slowly
+# The wire channel of each allocator variable, in fsw.allocation's order: gimbal, fins, cold gas.
+_ALLOCATED_CHANNELS = tuple(
+    int(c)
+    for c in (
+        Channel.GIMBAL_PITCH,
+        Channel.GIMBAL_YAW,
+        Channel.FIN_1,
+        Channel.FIN_2,
+        Channel.FIN_3,
+        Channel.FIN_4,
+        Channel.COLD_GAS_1_Z,
+        Channel.COLD_GAS_1_Y,
+        Channel.COLD_GAS_2_Z,
+        Channel.COLD_GAS_2_Y,
+    )
+)
+assert len(_ALLOCATED_CHANNELS) == N_U
 GEOPOTENTIAL_R_M = 6_356_766.0  # US76's radius for the geopotential altitude a barometer reports
 BARO_MAX_ALT_M = 20_000.0  # the ISA inversion a barometer uses is meaningful below this
 
@@ -548,20 +565,10 @@ class FlightSoftware:
         full = out.engines * self.model.thrust_per_engine_n
         throttle = min(1.0, max(0.0, out.thrust_n / full)) if full > 0.0 else 0.0
         self.thrust_cmd_n = max(throttle, self.model.min_throttle) * full if full > 0.0 else 0.0
-        controls[Channel.THROTTLE] = throttle
-        controls[Channel.ENGINES] = float(out.engines)
-        controls[Channel.GIMBAL_PITCH] = float(self.u[GIMBAL][0])
-        controls[Channel.GIMBAL_YAW] = float(self.u[GIMBAL][1])
-        for channel, value in zip(
-            (Channel.FIN_1, Channel.FIN_2, Channel.FIN_3, Channel.FIN_4), self.u[FIN], strict=True
-        ):
-            controls[channel] = float(value)
-        for channel, value in zip(
-            (Channel.COLD_GAS_1_Z, Channel.COLD_GAS_1_Y, Channel.COLD_GAS_2_Z, Channel.COLD_GAS_2_Y),
-            self.u[GAS],
-            strict=True,
-        ):
-            controls[channel] = float(value)
+        controls[_THROTTLE] = throttle
+        controls[_ENGINES] = float(out.engines)
+        for channel, value in zip(_ALLOCATED_CHANNELS, self.u.tolist(), strict=True):
+            controls[channel] = value
         self._fins_commanded = self._fins_commanded or out.fins_deploy
         self._legs_commanded = self._legs_commanded or out.legs_deploy
         controls[Channel.FINS_DEPLOY] = 1.0 if self._fins_out() else 0.0

@@ -1,0 +1,69 @@
+"""The executive's two phases: the control tasks, then the actuator answer, then the background tasks (the
+impact prediction and the 10 Hz landing plan), whose results the next cycle reads."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+from booster import protocol as p
+from booster.link import MavEndpoint, MemoryTransport
+from fsw.executive import Executive, ExecutiveTiming, Task
+from fsw.params import ParamStore
+from fsw.thesis_pitch import build_flight_software
+from plant.hil_codec import HilEncoder
+from plant.simulation import Plant
+from tests.conftest import make_mission
+
+CONTROL = ["read_sensors", "estimate", "sequence", "guide", "control_allocate", "command"]
+
+
+def _recorded(task: Task, events: list[str]) -> Task:
+    def run() -> None:
+        events.append(task.name)
+        task.run()
+
+    return replace(task, run=run)
+
+
+def test_background_tasks_run_after_the_answer_and_at_their_divider() -> None:
+    mission = make_mission("terminal_descent")
+    plant = Plant(mission, 1)
+    encoder = HilEncoder(mission.sensors.reference, mission.environment.earth_radius_m)
+    plant_side, fsw_side = MemoryTransport.pair()
+    _, fsw_gcs = MemoryTransport.pair()
+    executive = Executive(
+        build_flight_software(mission, ParamStore(dict(mission.fsw.parameters))),
+        MavEndpoint(fsw_side, p.SYSID_VEHICLE, p.COMPID_AUTOPILOT),
+        MavEndpoint(fsw_gcs, p.SYSID_VEHICLE, p.COMPID_AUTOPILOT),
+        pace_standby=False,
+        timing=ExecutiveTiming(linger_s=0.0),
+    )
+    events: list[str] = []
+    executive.tasks = tuple(_recorded(task, events) for task in executive.tasks)
+    send = executive.plant.send_bytes
+
+    def answer(data: bytes) -> None:
+        events.append("answer")
+        send(data)
+
+    executive.plant.send_bytes = answer  # type: ignore[method-assign]
+    plant_ep = MavEndpoint(plant_side, p.SYSID_PLANT, p.COMPID_PLANT)
+    frames = []
+    for _ in range(11):
+        events.clear()
+        for message in encoder.frame_messages(plant.observe()):
+            plant_ep.send(message)
+        while messages := executive.plant.recv(0.0):
+            for message in messages:
+                if executive._route(message):
+                    executive._finish_frame(lockstep=True)
+        frames.append(list(events))
+        plant.advance(None)
+    # The plan's divider is 10: it runs in cycles 0 and 10, the prediction in every one.
+    assert frames[0] == [*CONTROL, "answer", "predict", "plan"]
+    assert frames[1] == [*CONTROL, "answer", "predict"]
+    assert frames[10] == frames[0]
+    stats = executive.stats
+    assert stats.cycles == 11
+    # The cycle's time is both phases; the answer's is the control phase's alone.
+    assert all(a <= e for a, e in zip(stats.answer_s, stats.exec_s, strict=True))
