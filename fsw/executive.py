@@ -29,6 +29,7 @@ import numpy as np
 
 from booster import protocol as p
 from booster.frames import geodetic_to_ned, ned_to_geodetic
+from booster.heap import freeze_startup_heap
 from booster.link import LOCKSTEP_SPIN_S, MavEndpoint, MavMessage, UdpTransport, mavlink
 from booster.mission import Mission
 from booster.protocol import FlightMode
@@ -449,6 +450,7 @@ class Executive:
     # --- loops ------------------------------------------------------------------------------------------
     def run(self) -> str:
         """Fly until the plant ends the run; returns why it ended."""
+        freeze_startup_heap()
         return self._realtime() if self.realtime else self._lockstep()
 
     def _lockstep(self) -> str:

@@ -18,6 +18,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from booster import protocol as p
+from booster.heap import freeze_startup_heap
 from booster.link import LOCKSTEP_SPIN_S, MavEndpoint, MavMessage, Transport, UdpTransport
 from booster.mission import Mission
 from plant.actuators import ActuatorCommand
@@ -164,6 +165,7 @@ class HilServer:
         return None
 
     def run(self) -> ServerResult:
+        freeze_startup_heap()
         started = self.clock()
         outcome, reason = "error", "FSW never made contact"
         try:
