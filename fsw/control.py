@@ -23,10 +23,6 @@ def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.array((a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]))
 
 
-def _finite(values: np.ndarray) -> bool:
-    return bool(np.all(np.isfinite(values)))
-
-
 @dataclass(slots=True)
 class Pid:
     """u = kp e + ki int(e) + kd de/dt, the integral clamped (anti-windup) and frozen while the output saturates
