@@ -4,8 +4,10 @@ Run from the repo root:  .venv/bin/python benchmarks/bench_landing.py [--seeds 1
 
 1. Plant-free: point masses that cannot hover (tests/fsw/point_mass.py: floor 12, full 30 m/s^2), coasting
    from random states at 900-1800 m and 110-170 m/s, light where the braking curve at 85 % says and are flown
-   on the plan re-solved at 10 Hz (the lean lagging 0.5 s). Printed: OSQP's solve time (run_time)
-   p50/p99/max, iterations, the solves that failed (the caller's law flies those), and the miss at the aim.
+   on the plan re-solved at 10 Hz (the lean lagging 0.5 s); each descent's first solve starts cold. Printed:
+   OSQP's solve time (run_time) p50/p99/max, the whole call's (building the problem's values, the solve,
+   putting the inputs inside the limits), iterations, the solves that failed (the caller's law flies those),
+   and the miss at the aim.
 2. Flights: `missions/f9_downrange.yaml` in lockstep in-process with GDN_PDG = 1 (the 3-D burn) and 0 (the
    speed profile with the lateral plan), the landing planner's solve times and the touchdown.
 
@@ -25,6 +27,7 @@ if str(REPO_ROOT) not in sys.path:
 import argparse  # noqa: E402
 import os  # noqa: E402
 import platform  # noqa: E402
+import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
@@ -47,6 +50,7 @@ def plant_free(cases: int) -> None:
     rng = np.random.default_rng(5)
     curve = braking_curve(0.0, 3000.0, CEILING_SHARE * FULL, G, lambda h: 0.0)
     solve_ms: list[float] = []
+    call_ms: list[float] = []
     iterations: list[int] = []
     misses: list[float] = []
     failures = solves = 0
@@ -67,7 +71,9 @@ def plant_free(cases: int) -> None:
         frame = 0
         while t < end - 1e-9:
             if (plan is None or frame % 10 == 0) and end - t > 1.0:
+                start = time.perf_counter()
                 new = qp.solve(t, x[:3], x[3:6], x[6:8], u, reference(end - t))
+                call_ms.append((time.perf_counter() - start) * 1e3)
                 solves += 1
                 if new.ok:
                     plan = new
@@ -87,6 +93,7 @@ def plant_free(cases: int) -> None:
         f"   (target p99 < {TARGET_P99_MS:g} ms)   iterations p50 {np.median(iterations):.0f}"
         f" p99 {np.percentile(iterations, 99):.0f}"
     )
+    print(f"  whole call ms p50 {np.percentile(call_ms, 50):.2f}  p99 {np.percentile(call_ms, 99):.2f}")
     print(f"  miss at the aim: median {np.median(misses):.3f} m, worst {max(misses):.3f} m")
 
 

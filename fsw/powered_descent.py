@@ -40,6 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 import osqp
 
+from booster.jit import kernel
 from fsw.qp_build import TripletPattern, lag_chain_step, landing_solver, phi, phi_integral
 
 N_STATE = 8
@@ -50,7 +51,16 @@ _DIRECTIONS = np.array([(math.cos(k * math.pi / 4), math.sin(k * math.pi / 4)) f
 _INSCRIBED = math.cos(math.pi / 8)  # an octagon inside the circle, not around it
 _SOLVED = frozenset({int(osqp.SolverStatus.OSQP_SOLVED)})
 _OUT_OF_ITERATIONS = int(osqp.SolverStatus.OSQP_MAX_ITER_REACHED)
-MAX_ITER = 1500  # per solve (about 12 ms here; fewer and the last seconds, where the steps are short, fail)
+MAX_ITER = 1500  # per solve: a bound on a bad call (warm-started solves take tens: benchmarks/bench_landing.py)
+# How OSQP ends, measured on bench_landing.py's 20 plant-free descents (1,941-2,256 solves, N 25):
+# - OSQP 1.x also waits for the duality gap to close; with this problem's exact (L1) penalties it closes far
+#   slower than the residuals: 112 solves ran out of iterations or ended inaccurate with it, 5 without.
+# - The residuals are judged on the equilibrated problem, where every row counts alike. Unscaled, the
+#   kilometre of height at ignition sets the tolerance of every row (1e-3 of it is a metre of horizontal
+#   slack). Scaled, to OSQP's default 1e-3, none failed and the iterations' p99 was 275 (825 unscaled at 1e-4).
+CHECK_DUALGAP = False
+SCALED_TERMINATION = True
+EPS_REL = 1e-3
 N_END = 6  # the end's position and velocity, one slack each
 
 
@@ -130,7 +140,7 @@ class BurnPlan:
 class PoweredDescentQP:
     """The QP built once for N steps; `solve` fills in this instant's values and warm-starts."""
 
-    def __init__(self, steps: int, weights: BurnWeights, max_iter: int = MAX_ITER) -> None:
+    def __init__(self, steps: int, weights: BurnWeights, max_iter: int = MAX_ITER, eps_rel: float = EPS_REL) -> None:
         if steps < 2:
             raise ValueError(f"the powered descent needs at least 2 steps, got {steps}")
         self.steps = steps
@@ -141,9 +151,12 @@ class PoweredDescentQP:
         self.n_z = self.n_x + self.n_u + n + N_END  # states, inputs, one glide slack per node 1..N, the end's
         self._build(n)
         P0, A0 = self._values(neutral_reference(n))
-        self._solver = landing_solver(self._p.csc(P0), self._a.csc(A0), max_iter)
+        self._solver = landing_solver(
+            self._p.csc(P0), self._a.csc(A0), max_iter, eps_rel, CHECK_DUALGAP, SCALED_TERMINATION
+        )
         self.failures = 0
         self._restart = False  # the next solve starts afresh (after an infeasible or non-finite answer)
+        self._last: tuple[float, float, np.ndarray] | None = None  # the last iterate worth going on from: t0, dt, z
 
     # --- indices ------------------------------------------------------------------------------------------
     def _x(self, k: int, i: int) -> int:
@@ -252,67 +265,80 @@ class PoweredDescentQP:
         self._a = TripletPattern(rows, cols, (row, self.n_z))
 
     def _values(self, ref: BurnReference) -> tuple[np.ndarray, np.ndarray]:
+        """P's and A's values in their patterns' triplet order (see `_build`), assembled per block as arrays."""
         n, w, dt = self.steps, self.weights, ref.dt_s
-        pv: list[float] = []
         reg = 2.0 * w.regularise
         # The last settle_s seconds carry the horizontal touchdown weights, shared out (settled, not arriving:
         # as fsw/landing_planner.py); before them a light weight on being off the target.
         settle_from = n - max(1, math.ceil(w.settle_s / dt)) if dt > 0.0 else n - 1
-        for k in range(n + 1):
-            if k > settle_from:
-                share = 1.0 / (n - settle_from)
-                wp, wv, wa = share * w.settle_position, share * w.settle_velocity, share * w.end_lean
-            else:
-                wp, wv, wa = (w.position if k > 0 else 0.0), 0.0, 0.0
-            p_h, v_h, a_h = 2.0 * wp + reg * 1e-2, 2.0 * wv + reg, 2.0 * wa + reg
-            pv += [p_h, p_h, reg * 1e-2, v_h, v_h, reg, a_h, a_h]
-        change = (w.lean_change, w.lean_change, w.up_change)
-        for k in range(n):
-            lean = w.lean_effort * self._untrusted(float(ref.lean_effectiveness[k]))  # per step, as the lateral plan
-            effort = (lean, lean, w.up_effort * dt)
-            for i in range(N_INPUT):
-                if k > 0:
-                    pv.append(-2.0 * change[i])
-                # Each input sits in two change terms (the first with the last command), the final one in one.
-                terms = 2.0 if k < n - 1 else 1.0
-                end = w.end_up if (k == n - 1 and i == _W) else 0.0
-                pv.append(2.0 * (effort[i] + change[i] * terms + end))
-        pv += [2.0 * w.glide_slack * 1e-2] * n
-        pv += [2.0 * float(v) for v in w.end_quadratic]
+        share = 1.0 / (n - settle_from)
+        settling = np.arange(n + 1) > settle_from
+        wp = np.where(settling, share * w.settle_position, w.position)
+        if not settling[0]:
+            wp[0] = 0.0  # the first node is the estimate
+        wv = np.where(settling, share * w.settle_velocity, 0.0)
+        wa = np.where(settling, share * w.end_lean, 0.0)
+        p_h, v_h, a_h = 2.0 * wp + reg * 1e-2, 2.0 * wv + reg, 2.0 * wa + reg
+        nodes = np.column_stack((p_h, p_h, np.full(n + 1, reg * 1e-2), v_h, v_h, np.full(n + 1, reg), a_h, a_h))
+        change = np.array([w.lean_change, w.lean_change, w.up_change])
+        lean = w.lean_effort * np.array([self._untrusted(float(c)) for c in ref.lean_effectiveness])  # per step
+        effort = np.column_stack((lean, lean, np.full(n, w.up_effort * dt)))
+        # Each input sits in two change terms (the first with the last command), the final one in one.
+        terms = np.where(np.arange(n) < n - 1, 2.0, 1.0)[:, None]
+        diagonal = effort + change * terms
+        diagonal[n - 1, _W] += w.end_up
+        inputs = np.empty((n, 2 * N_INPUT))  # per step: (-2 change, 2 diagonal) per input, the first step no change
+        inputs[:, 0::2] = -2.0 * change
+        inputs[:, 1::2] = 2.0 * diagonal
+        pv = np.concatenate(
+            (
+                nodes.ravel(),
+                inputs[0, 1::2],
+                inputs[1:].ravel(),
+                np.full(n, 2.0 * w.glide_slack * 1e-2),
+                2.0 * np.asarray(w.end_quadratic, dtype=float),
+            )
+        )
 
-        av: list[float] = [1.0] * N_STATE
+        dynamics = np.empty((n, 31))
         self._drive = np.empty((n, 4))  # per step: the horizontal disturbance's gains on (p, v) and the vertical's
         for k in range(n):
             ad, bd = lag_chain_step(float(ref.lean_effectiveness[k]), float(ref.damping_h_per_s[k]), ref.lean_lag_s, dt)
-            for _ in range(2):
-                av += [ad[0, 0], ad[0, 1], ad[0, 2], bd[0, 0], -1.0]
-                av += [ad[1, 1], ad[1, 2], bd[1, 0], -1.0]
-                av += [ad[2, 2], bd[2, 0], -1.0]
+            # One horizontal axis's rows p, v, a: (A's row, B's input column, -1 on the next state), both axes alike.
+            axis = np.concatenate(
+                (ad[0], bd[0, :1], [-1.0], ad[1, 1:], bd[1, :1], [-1.0], ad[2, 2:], bd[2, :1], [-1.0])
+            )
             kd = max(float(ref.damping_d_per_s[k]), 0.0)
             e_d, f_v, f_p = math.exp(-kd * dt), phi(kd, dt), phi_integral(kd, dt)
-            av += [1.0, f_v, -f_p, -1.0, e_d, -f_v, -1.0]
+            dynamics[k, :12] = dynamics[k, 12:24] = axis
+            dynamics[k, 24:] = (1.0, f_v, -f_p, -1.0, e_d, -f_v, -1.0)
             self._drive[k] = (bd[0, 1], bd[1, 1], f_p, f_v)
-        av += [1.0] * n
-        for k in range(n):
-            t = float(ref.tilt_tan[k]) * _INSCRIBED
-            for d in _DIRECTIONS:
-                av += [float(d[0]), float(d[1]), -t]  # d . u_h - t w <= 0
-                av += [float(d[0]), float(d[1]), t]  # d . u_h + t w >= 0
-        for k in range(n):
-            for _ in range(N_INPUT):
-                av.append(1.0)
-                if k > 0:
-                    av.append(-1.0)
-        for _ in range(1, n + 1):
-            for d in _DIRECTIONS:
-                av += [float(d[0]), float(d[1]), ref.glide_cot, -1.0]
-                av += [-float(d[0]), -float(d[1]), ref.glide_cot, -1.0]
-            av += [1.0, -1.0]
-        av += [1.0] * n
-        for _ in range(N_END):
-            av += [1.0, -1.0, 1.0, 1.0]
-        av += [1.0] * N_END
-        return np.asarray(pv), np.asarray(av)
+        t = np.asarray(ref.tilt_tan, dtype=float) * _INSCRIBED
+        cone = np.empty((n, len(_DIRECTIONS), 6))  # d . u_h - t w <= 0 and d . u_h + t w >= 0
+        cone[:, :, 0] = cone[:, :, 3] = _DIRECTIONS[:, 0]
+        cone[:, :, 1] = cone[:, :, 4] = _DIRECTIONS[:, 1]
+        cone[:, :, 2] = -t[:, None]
+        cone[:, :, 5] = t[:, None]
+        glide = np.empty((len(_DIRECTIONS), 8))
+        glide[:, 0:2], glide[:, 4:6] = _DIRECTIONS, -_DIRECTIONS
+        glide[:, 2] = glide[:, 6] = ref.glide_cot
+        glide[:, 3] = glide[:, 7] = -1.0
+        glide_node = np.concatenate((glide.ravel(), [1.0, -1.0]))
+        av = np.concatenate(
+            (
+                np.ones(N_STATE),
+                dynamics.ravel(),
+                np.ones(n),
+                cone.ravel(),
+                np.ones(N_INPUT),
+                np.tile([1.0, -1.0], N_INPUT * (n - 1)),
+                np.tile(glide_node, n),
+                np.ones(n),
+                np.tile([1.0, -1.0, 1.0, 1.0], N_END),
+                np.ones(N_END),
+            )
+        )
+        return pv, av
 
     def _untrusted(self, c: float) -> float:
         """Where the air's share of the lean is large its model is least sure, and its sign may be wrong: the
@@ -324,53 +350,75 @@ class PoweredDescentQP:
     def _bounds(
         self, ref: BurnReference, x0: np.ndarray, u_prev: np.ndarray, disturbance: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
+        """The rows' lower and upper bounds, in `_build`'s order, assembled per block as arrays."""
         n, dt = self.steps, ref.dt_s
-        lo = np.empty(self._n_rows)
-        hi = np.empty(self._n_rows)
-        lo[:N_STATE] = hi[:N_STATE] = x0
-        r = self._row_dyn
-        for k in range(n):
-            g_p, g_v, f_p, f_v = self._drive[k]
-            d = disturbance[k]
-            e = np.zeros(N_STATE)
-            e[_P : _P + 2] = g_p * d[:2]
-            e[_V : _V + 2] = g_v * d[:2]
-            down = ref.gravity_m_s2 + float(d[2])
-            e[_P + 2] = f_p * down
-            e[_V + 2] = f_v * down
-            lo[r : r + N_STATE] = hi[r : r + N_STATE] = -e
-            r += N_STATE
-        lo[r : r + n] = ref.up_min_m_s2
-        hi[r : r + n] = ref.up_max_m_s2
-        r = self._row_cone
-        for _ in range(n):
-            for _ in range(len(_DIRECTIONS)):
-                lo[r], hi[r] = -np.inf, 0.0
-                lo[r + 1], hi[r + 1] = 0.0, np.inf
-                r += 2
-        r = self._row_rate
-        for k in range(n):
-            steps = (float(ref.lean_rate_m_s3[k]) * dt,) * 2 + (float(ref.up_rate_m_s3[k]) * dt,)
-            for i in range(N_INPUT):
-                centre = float(u_prev[i]) if k == 0 else 0.0
-                lo[r], hi[r] = centre - steps[i], centre + steps[i]
-                r += 1
-        r = self._row_glide
-        for _ in range(1, n + 1):
-            for _ in range(2 * len(_DIRECTIONS)):
-                lo[r], hi[r] = -np.inf, ref.glide_floor_m
-                r += 1
-            lo[r], hi[r] = -np.inf, 0.0
-            r += 1
-        lo[r : r + n], hi[r : r + n] = 0.0, np.inf
-        r = self._row_end
+        drive = self._drive
+        d = np.asarray(disturbance, dtype=float)
+        e = np.empty((n, N_STATE))  # each step's known drive: the push the model misses, gravity
+        e[:, _P : _P + 2] = drive[:, 0:1] * d[:, :2]
+        e[:, _V : _V + 2] = drive[:, 1:2] * d[:, :2]
+        down = ref.gravity_m_s2 + d[:, 2]
+        e[:, _P + 2] = drive[:, 2] * down
+        e[:, _V + 2] = drive[:, 3] * down
+        e[:, _A : _A + 2] = 0.0
+        steps = np.empty((n, N_INPUT))
+        steps[:, 0] = steps[:, 1] = np.asarray(ref.lean_rate_m_s3, dtype=float) * dt
+        steps[:, 2] = np.asarray(ref.up_rate_m_s3, dtype=float) * dt
+        centre = np.zeros((n, N_INPUT))
+        centre[0] = u_prev[:N_INPUT]
+        n_glide = 2 * len(_DIRECTIONS) + 1
+        cone_lo = np.tile([-np.inf, 0.0], n * len(_DIRECTIONS))
+        cone_hi = np.tile([0.0, np.inf], n * len(_DIRECTIONS))
+        glide_hi = np.tile(np.append(np.full(n_glide - 1, ref.glide_floor_m), 0.0), n)
         aim = np.concatenate((np.zeros(3), np.asarray(ref.end_vel_ned_m_s, dtype=float)))
-        for i in range(N_END):
-            lo[r], hi[r] = -np.inf, aim[i]
-            lo[r + 1], hi[r + 1] = aim[i], np.inf
-            r += 2
-        lo[r : r + N_END], hi[r : r + N_END] = 0.0, np.inf
+        end_lo = np.column_stack((np.full(N_END, -np.inf), aim)).ravel()
+        end_hi = np.column_stack((aim, np.full(N_END, np.inf))).ravel()
+        lo = np.concatenate(
+            (
+                x0,
+                -e.ravel(),
+                np.asarray(ref.up_min_m_s2, dtype=float),
+                cone_lo,
+                (centre - steps).ravel(),
+                np.full(n * n_glide, -np.inf),
+                np.zeros(n),
+                end_lo,
+                np.zeros(N_END),
+            )
+        )
+        hi = np.concatenate(
+            (
+                x0,
+                -e.ravel(),
+                np.asarray(ref.up_max_m_s2, dtype=float),
+                cone_hi,
+                (centre + steps).ravel(),
+                glide_hi,
+                np.full(n, np.inf),
+                end_hi,
+                np.full(N_END, np.inf),
+            )
+        )
         return lo, hi
+
+    def _shifted_start(self, t_s: float, dt_s: float) -> np.ndarray | None:
+        """The last solution moved onto this solve's nodes: each solve starts a tenth of a second later over a
+        horizon that has shrunk, so node k of the last plan is not node k of this one. States and slacks are
+        interpolated at the new node times, inputs at the new steps' middles (held past either end); the end's
+        slacks are kept. The duals OSQP holds are kept as they are."""
+        if self._last is None:
+            return None
+        t_old, dt_old, z_old = self._last
+        n = self.steps
+        nodes_old = t_old + dt_old * np.arange(n + 1)
+        nodes_new = t_s + dt_s * np.arange(n + 1)
+        z = z_old.copy()
+        z[: self.n_x] = _interp_rows(nodes_new, nodes_old, z_old[: self.n_x].reshape(n + 1, N_STATE)).ravel()
+        u0, s0 = self.n_x, self.n_x + self.n_u
+        mids_old, mids_new = nodes_old[:-1] + 0.5 * dt_old, nodes_new[:-1] + 0.5 * dt_s
+        z[u0:s0] = _interp_rows(mids_new, mids_old, z_old[u0:s0].reshape(n, N_INPUT)).ravel()
+        z[s0 : s0 + n] = np.interp(nodes_new[1:], nodes_old[1:], z_old[s0 : s0 + n])
+        return z
 
     def solve(
         self,
@@ -421,11 +469,19 @@ class PoweredDescentQP:
                 z0[: self.n_x] = np.asarray(guess[0], dtype=float).ravel()
                 z0[self.n_x : self.n_x + self.n_u] = np.asarray(guess[1], dtype=float).ravel()
             self._solver.warm_start(x=z0, y=np.zeros(self._n_rows))
+        else:
+            shifted = self._shifted_start(t_s, ref.dt_s)
+            if shifted is not None:
+                self._solver.warm_start(x=shifted)
         result = self._solver.solve()
         failed = result.status_val not in _SOLVED or result.x is None or not np.all(np.isfinite(result.x))
         # Out of iterations, the iterate is kept: the next solve, a frame or a tenth of a second on, goes on from
         # it, so each call is bounded and a hard start converges over a few. Anything else starts afresh.
         self._restart = failed and result.status_val != _OUT_OF_ITERATIONS
+        if self._restart:
+            self._last = None
+        elif result.x is not None:
+            self._last = (t_s, ref.dt_s, np.asarray(result.x, dtype=float))
         if failed:
             self.failures += 1
             return _held(t_s, ref.dt_s, n, u_prev, result.status)
@@ -447,32 +503,67 @@ class PoweredDescentQP:
         )
 
 
+def _interp_rows(t_new: np.ndarray, t_old: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """Each column of `values` (one row per time in t_old) at the times t_new, held past either end."""
+    out = np.empty((len(t_new), values.shape[1]))
+    for j in range(values.shape[1]):
+        out[:, j] = np.interp(t_new, t_old, values[:, j])
+    return out
+
+
 def _within_limits(inputs: np.ndarray, u_prev: np.ndarray, ref: BurnReference) -> np.ndarray:
     """ADMM meets the constraints to its tolerance only: the inputs flown are put exactly inside the thrust
     bounds, the lean's rate and the cone (a few mm/s^2 at most)."""
-    out = inputs.copy()
-    last = np.asarray(u_prev[:2], dtype=float)
-    last_up = float(u_prev[_W])
-    for k in range(len(out)):
-        up_step = float(ref.up_rate_m_s3[k]) * ref.dt_s
-        w = min(max(float(out[k, _W]), last_up - up_step), last_up + up_step)
-        w = min(max(w, float(ref.up_min_m_s2[k])), float(ref.up_max_m_s2[k]))
+    as_floats = lambda v: np.asarray(v, dtype=float)  # noqa: E731
+    return _within_limits_kernel(
+        as_floats(inputs).copy(),
+        as_floats(u_prev),
+        as_floats(ref.up_rate_m_s3) * ref.dt_s,
+        as_floats(ref.up_min_m_s2),
+        as_floats(ref.up_max_m_s2),
+        as_floats(ref.tilt_tan) * _INSCRIBED,
+        as_floats(ref.lean_rate_m_s3) * ref.dt_s,
+        _DIRECTIONS,
+    )
+
+
+@kernel
+def _within_limits_kernel(
+    out: np.ndarray,
+    u_prev: np.ndarray,
+    up_step: np.ndarray,
+    up_min: np.ndarray,
+    up_max: np.ndarray,
+    reach_per_up: np.ndarray,
+    lean_step: np.ndarray,
+    directions: np.ndarray,
+) -> np.ndarray:
+    """Step by step along the plan (each limit is on the change from the step before, as flown): the upward
+    force within its rate and bounds, then the lean from the last one towards the rate-clipped plan's, as far
+    as the cone (an octagon, `directions` its half-set of normals) allows. In place on `out`."""
+    last_n, last_e, last_up = u_prev[0], u_prev[1], u_prev[2]
+    for k in range(out.shape[0]):
+        w = min(max(out[k, 2], last_up - up_step[k]), last_up + up_step[k])
+        w = min(max(w, up_min[k]), up_max[k])
         last_up = w
-        reach = float(ref.tilt_tan[k]) * _INSCRIBED * w
-        start = last
-        size = float(np.max(np.abs(_DIRECTIONS @ start)))
-        if size > reach:  # the cone shrank below the last lean (the QP's solution meets both: a tolerance's worth)
-            start = start * (reach / size) if size > 0.0 else start
-        step = float(ref.lean_rate_m_s3[k]) * ref.dt_s
-        move = np.clip(out[k, :2], last - step, last + step) - start
-        share = 1.0  # from the start towards the rate-clipped lean, as far as the cone allows
-        for d in _DIRECTIONS:
-            a, b = float(d @ start), float(d @ move)
+        reach = reach_per_up[k] * w
+        size = 0.0
+        for j in range(directions.shape[0]):
+            size = max(size, abs(directions[j, 0] * last_n + directions[j, 1] * last_e))
+        start_n, start_e = last_n, last_e
+        if size > reach and size > 0.0:  # the cone shrank below the last lean (a tolerance's worth, as solved)
+            start_n, start_e = start_n * (reach / size), start_e * (reach / size)
+        step = lean_step[k]
+        move_n = min(max(out[k, 0], last_n - step), last_n + step) - start_n
+        move_e = min(max(out[k, 1], last_e - step), last_e + step) - start_e
+        share = 1.0
+        for j in range(directions.shape[0]):
+            a = directions[j, 0] * start_n + directions[j, 1] * start_e
+            b = directions[j, 0] * move_n + directions[j, 1] * move_e
             if b != 0.0 and abs(a + b) > reach:
                 share = min(share, max(0.0, ((reach if b > 0.0 else -reach) - a) / b))
-        lean = start + share * move
-        out[k, :2], out[k, _W] = lean, w
-        last = lean
+        last_n, last_e = start_n + share * move_n, start_e + share * move_e
+        out[k, 0], out[k, 1], out[k, 2] = last_n, last_e, w
     return out
 
 

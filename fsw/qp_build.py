@@ -32,9 +32,17 @@ class TripletPattern:
         return values[self.permutation]
 
 
-def landing_solver(P: sp.csc_matrix, A: sp.csc_matrix, max_iter: int) -> OsqpSession:
+def landing_solver(
+    P: sp.csc_matrix,
+    A: sp.csc_matrix,
+    max_iter: int,
+    eps_rel: float = 1e-4,
+    check_dualgap: bool = True,
+    scaled_termination: bool = False,
+) -> OsqpSession:
     """OSQP set up for the landing plans: warm-started (each solve updates values only), unpolished, to 1e-4:
-    the plan is re-solved ten times a second, and the inputs flown are put inside the limits exactly."""
+    the plan is re-solved ten times a second, and the inputs flown are put inside the limits exactly. The last
+    three settings are the 3-D burn's to change (fsw/powered_descent.py says why)."""
     n_rows, n_z = A.shape
     return OsqpSession(
         P=P,
@@ -46,7 +54,9 @@ def landing_solver(P: sp.csc_matrix, A: sp.csc_matrix, max_iter: int) -> OsqpSes
         warm_starting=True,
         polishing=False,
         eps_abs=1e-4,
-        eps_rel=1e-4,
+        eps_rel=eps_rel,
+        check_dualgap=check_dualgap,
+        scaled_termination=scaled_termination,
         max_iter=max_iter,
     )
 

@@ -15,6 +15,7 @@ from scipy.integrate import solve_ivp
 from fsw.powered_descent import (
     _DIRECTIONS,
     _INSCRIBED,
+    BurnPlan,
     BurnReference,
     PoweredDescentQP,
     braking_curve,
@@ -81,7 +82,9 @@ def test_even_burn_is_the_constant_deceleration_that_meets_the_aim() -> None:
 def test_a_plan_follows_its_own_model() -> None:
     """The discretisation is exact: the plan's inputs, held over each step and integrated finely through the
     continuous model (drag as a damping included), give the plan's states."""
-    qp = PoweredDescentQP(STEPS, WEIGHTS, max_iter=20000)  # a cold start to convergence (the model is the test)
+    # A cold start to convergence, tighter than flown (the model is the test, not the solver's tolerance: to
+    # 1e-3 of the kilometre of height, the horizontal drifts by 5 cm)
+    qp = PoweredDescentQP(STEPS, WEIGHTS, max_iter=20000, eps_rel=1e-5)
     x = np.array([40.0, -25.0, -900.0, 4.0, -2.0, 120.0, 0.3, -0.2])
     ref = reference(2.0 * 900.0 / 120.0, damping_d=0.02)  # the even burn's time to go (drag aside)
     plan = qp.solve(0.0, x[:3], x[3:6], x[6:8], np.array([0.0, 0.0, 20.0]), ref)
@@ -150,8 +153,9 @@ def test_non_finite_input_is_refused_and_flagged() -> None:
 def test_re_solving_lands_a_point_mass_on_the_aim() -> None:
     """Plant-free: a stage that cannot hover coasts from 1500 m at 150 m/s, 50 m and 30 m off, drifting 5 m/s;
     it lights where the curve at 85 % of full thrust says, and the plan, re-solved at 10 Hz with the time to
-    go shrinking, is flown through the lagging lean. The first solves run out of iterations (MAX_ITER per call)
-    and go on from their iterate; until one converges the ceiling is held. It arrives on the aim."""
+    go shrinking, is flown through the lagging lean; each solve starts from the last one's answer moved onto its
+    nodes. It arrives on the aim. (A marginal case: the lean works at its cone's edge in the last seconds, where
+    the vertical channel needs most of the ceiling; to 1e-3 unscaled, or with 30 steps, it ends 2-3.5 m off.)"""
     qp = PoweredDescentQP(STEPS, WEIGHTS)
     ceiling = 0.85 * FULL
     curve = braking_curve(0.0, 2000.0, ceiling, G, lambda h: 0.0)
@@ -173,6 +177,54 @@ def test_re_solving_lands_a_point_mass_on_the_aim() -> None:
         u = plan.input_at(t) if plan is not None else u
         x = rk4(x, u, dt)
         t += dt
-    assert solves > 100 and qp.failures <= 2  # none at 1500 iterations a solve; 13 at 600, most in the last seconds
+    assert solves > 100 and qp.failures == 0
     assert np.linalg.norm(x[:3]) < 0.5  # m from the aim, from 1500 m up and 58 m off
     assert np.linalg.norm(x[3:6]) < 0.5  # m/s, from 150
+
+
+def _descending_plan(qp: PoweredDescentQP, t_go_s: float) -> tuple[np.ndarray, BurnPlan]:
+    x = np.array([30.0, -20.0, -900.0, 3.0, -1.0, 120.0, 0.0, 0.0])
+    plan = qp.solve(0.0, x[:3], x[3:6], x[6:8], np.array([0.0, 0.0, 20.0]), reference(t_go_s))
+    assert plan.ok, plan.status
+    return x, plan
+
+
+def test_the_warm_start_is_the_last_solution_moved_onto_the_new_nodes() -> None:
+    qp = PoweredDescentQP(STEPS, WEIGHTS)
+    _descending_plan(qp, 12.0)
+    assert qp._last is not None
+    t0, dt, z = qp._last
+    assert np.array_equal(qp._shifted_start(t0, dt), z)  # the same nodes: the same iterate
+    moved = qp._shifted_start(t0 + dt, dt)  # one node on: node k is the last plan's node k + 1, the end held
+    assert moved is not None
+    states, old = moved[: qp.n_x].reshape(STEPS + 1, -1), z[: qp.n_x].reshape(STEPS + 1, -1)
+    assert np.allclose(states[:-1], old[1:], rtol=0.0, atol=1e-9) and np.array_equal(states[-1], old[-1])
+    inputs = moved[qp.n_x : qp.n_x + qp.n_u].reshape(STEPS, -1)
+    old_inputs = z[qp.n_x : qp.n_x + qp.n_u].reshape(STEPS, -1)
+    assert np.allclose(inputs[:-1], old_inputs[1:], rtol=0.0, atol=1e-9)
+
+
+def test_a_re_solve_a_tenth_of_a_second_on_starts_near_its_answer() -> None:
+    """Flying the plan for 0.1 s and re-solving over the shrunk horizon: from the last solution moved onto the
+    new nodes it takes fewer iterations than from OSQP's own last iterate (node k of the last plan, 0.1 s
+    earlier) and a fraction of a cold start's (deterministic counts: OSQP checks its residuals every 25; 50,
+    100 and 325 here), for an answer as good."""
+    later = reference(11.9)
+    starts = {}
+    for name in ("moved", "as left"):
+        qp = PoweredDescentQP(STEPS, WEIGHTS)
+        if name == "as left":
+            qp._shifted_start = lambda t_s, dt_s: None  # type: ignore[method-assign]
+        x, plan = _descending_plan(qp, 12.0)
+        u = plan.inputs[0]
+        for _ in range(10):
+            x = rk4(x, u, 0.01)
+        starts[name] = qp.solve(0.1, x[:3], x[3:6], x[6:8], u, later)
+    cold = PoweredDescentQP(STEPS, WEIGHTS).solve(0.1, x[:3], x[3:6], x[6:8], u, later)
+    exact = PoweredDescentQP(STEPS, WEIGHTS, max_iter=20000, eps_rel=1e-7).solve(0.1, x[:3], x[3:6], x[6:8], u, later)
+    moved, as_left = starts["moved"], starts["as left"]
+    assert moved.ok and as_left.ok and cold.ok and exact.ok
+    assert moved.iterations < as_left.iterations and moved.iterations * 3 <= cold.iterations
+    # To OSQP's 1e-3 both stop within about 1 % of the optimal cost (1.1 and 1.5 % here); the warm start's is no
+    # worse than the cold one's.
+    assert exact.cost <= moved.cost <= min(cold.cost, 1.02 * exact.cost)
