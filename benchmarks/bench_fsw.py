@@ -82,7 +82,8 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         print(f"== lockstep over UDP, {args.mission.name}, {args.seeds} seeds (plant and FSW as processes) ==")
         header = ("seed", "outcome", "t_s", "wall_s", "RTF", "vz", "vh", "tilt", "miss_m", "prop_kg", "exec_p50",
-                  "exec_p99", "ans_p99", "qp_p99", "rss_MB", "nav_pos", "nav_vel", "nav_att", "NEES")  # fmt: skip
+                  "exec_p99", "ans_p99", "qp_p99", "rss_MB", "anon_MB", "file_MB", "nav_pos", "nav_vel", "nav_att",
+                  "NEES")  # fmt: skip
         print(" ".join(f"{h:>8}" for h in header))
         runs = []
         for seed in range(1, args.seeds + 1):
@@ -98,6 +99,8 @@ def main() -> None:
                 f"{td.get('propellant_remaining_kg', nan):.0f}", f"{loop['exec_time_p50_ms']:.3f}",
                 f"{loop['exec_time_p99_ms']:.3f}", f"{loop['answer_time_p99_ms']:.3f}",
                 f"{loop['alloc_solve_p99_ms']:.3f}", f"{run.fsw['peak_rss_mb']:.1f}",
+                f"{(run.fsw.get('rss_at_end') or {}).get('anonymous_mb', nan):.1f}",
+                f"{(run.fsw.get('rss_at_end') or {}).get('file_mb', nan):.1f}",
                 f"{run.nav.position_max_m:.2f}", f"{run.nav.velocity_max_m_s:.2f}",
                 f"{run.nav.attitude_max_deg:.2f}", f"{run.nav.nees_mean:.2f}",
             )  # fmt: skip
@@ -120,7 +123,9 @@ def main() -> None:
                 f"FSW cycle p99 worst {max(r.loop['exec_time_p99_ms'] for r in runs):.3f} ms (target < 2 ms), "
                 f"of which before the answer {max(r.loop['answer_time_p99_ms'] for r in runs):.3f} ms; "
                 f"allocation QP p99 worst {max(r.loop['alloc_solve_p99_ms'] for r in runs):.3f} ms (target < 0.3 ms); "
-                f"FSW peak RSS {max(r.fsw['peak_rss_mb'] for r in runs):.0f} MB (target < 200 MB)"
+                f"FSW peak RSS {max(r.fsw['peak_rss_mb'] for r in runs):.0f} MB (target < 200 MB; anon_MB and "
+                "file_MB split the resident memory at the end into private and mapped files, whose share of a "
+                "shared library varies with the kernel's page cache)"
             )
 
         if args.realtime_s <= 0.0:

@@ -333,7 +333,7 @@ class AttitudeMpc:
         self._l = np.zeros(self.n_con)
         self._u = np.zeros(self.n_con)
         self._q = np.zeros(self.n_var)
-        self._last_moment_n_m = np.zeros(3)
+        self._last_moment_n_m: np.ndarray = np.zeros(3)
         self._plan_x = np.zeros((N, N_X))
         self._plan_v = np.zeros((Nc, N_V))
         self._plan_inertia = np.ones(3)

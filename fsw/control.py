@@ -93,7 +93,7 @@ class DisturbanceObserver:
 
     def __init__(self, tau_s: float) -> None:
         self.tau_s = tau_s
-        self.estimate = np.zeros(3)
+        self.estimate: np.ndarray = np.zeros(3)
         self._last_omega: tuple[float, float, float] | None = None
         self._last_applied = (0.0, 0.0, 0.0)
         self.rejected = 0

@@ -172,11 +172,11 @@ class Ekf:
         self._bias_sigma = (max(imu.accel_bias_m_s2, 1e-3), max(imu.gyro_bias_rad_s, 1e-5))
         self._mag_ned = np.array(sensors.magnetic_field_ned_gauss)
         self._mag_sigma = 0.003
-        self.p = np.zeros(3)
-        self.v = np.zeros(3)
+        self.p: np.ndarray = np.zeros(3)
+        self.v: np.ndarray = np.zeros(3)
         self.q: Quat = (1.0, 0.0, 0.0, 0.0)
         self.ba = np.zeros(3)
-        self.bg = np.zeros(3)
+        self.bg: np.ndarray = np.zeros(3)
         self.P = np.eye(N_ERR)
         self.omega_b = np.zeros(3)  # bias-corrected rate of the last IMU sample
         self.specific_force_b = np.zeros(3)

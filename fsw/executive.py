@@ -104,6 +104,24 @@ class LoopStats:
         }
 
 
+def resident_split_mb() -> dict[str, float] | None:
+    """This process's resident memory now, by kind (Linux): private (anonymous: heap, arrays, the interpreter's
+    objects) and mapped files (shared libraries, clean and shared with every process that maps them). The file
+    share is not all ours to cut: the same libllvmlite.so maps 28 to 72 MB in a fresh process depending on how
+    the kernel holds it in its page cache (measured 2026-12-21, one file, two copies)."""
+    split: dict[str, float] = {}
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            key = {"RssAnon:": "anonymous_mb", "RssFile:": "file_mb", "RssShmem:": "shared_memory_mb"}.get(
+                line.split(maxsplit=1)[0] if line else ""
+            )
+            if key is not None:
+                split[key] = int(line.split()[1]) / 1024.0
+    except OSError:
+        return None
+    return split or None
+
+
 def peak_rss_mb() -> float:
     """This process's own peak resident memory. VmHWM, because ru_maxrss survives exec: a process started by a
     big parent reports the parent's peak."""
@@ -573,6 +591,7 @@ class Executive:
             "landing_plan": self._plan_summary(),
             "attitude_mpc": self._mpc_summary(),
             "peak_rss_mb": peak_rss_mb(),
+            "rss_at_end": resident_split_mb(),
             "controller_rejected_inputs": self.fsw.attitude.rejected,
             "gcs": {
                 "messages_sent": self.ground.stats.messages_sent,

@@ -95,7 +95,7 @@ class FlightSoftware:
             params.set("ATT_CTRL", 1.0)
         self._mpc_settings_used: MpcSettings | None = None
         self.mpc: AttitudeMpc | None = None
-        self._mpc_moment = np.zeros(3)
+        self._mpc_moment: np.ndarray = np.zeros(3)
         self._mpc_due_frame = 0
         self._predict_job: Sliced[None] | None = None
         self._predict_due_frame = 0

@@ -280,7 +280,7 @@ class Guidance:
     def __init__(self, model: VehicleModel, params: ParamStore) -> None:
         self.model = model
         self.params = params
-        self.target_ned_m = np.zeros(3)
+        self.target_ned_m: np.ndarray = np.zeros(3)
         self.impact_ned_m: np.ndarray | None = None  # last prediction (updated at the predictor's rate)
         self._last_axis: np.ndarray | None = None
         self._burn_tilt = np.zeros(2)

@@ -1,6 +1,6 @@
 """The compiled plant kernels against their own Python source, to the bit.
 
-plant/jit.py compiles the force model and the integrator; the source stays the one description of the
+booster/jit.py compiles the force model and the integrator; the source stays the one description of the
 physics, and these tests hold the machine code to it: every IEEE operation the same, in the same order.
 """
 
