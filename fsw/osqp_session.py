@@ -27,7 +27,6 @@ _COMPILED_CALLS = ("update_data_vec", "update_data_mat", "solve", "warm_start", 
 @dataclass(frozen=True, slots=True)
 class QpSolution:
     x: np.ndarray | None  # the primal iterate (a fresh array), None when OSQP returned none
-    y: np.ndarray | None  # the dual iterate, the same way
     status_val: int  # osqp.SolverStatus
     status: str
     iterations: int
@@ -88,15 +87,14 @@ class OsqpSession:
         solver = self._compiled
         if solver is None:
             result = self._public.solve(raise_error=False)
-            info, x, y = result.info, result.x, result.y
+            info, x = result.info, result.x
         else:
             solver.solve()
-            info, x, y = solver.info, solver.solution.x, solver.solution.y
+            info, x = solver.info, solver.solution.x
         status_val = int(info.status_val)
         non_convex = status_val == int(osqp.SolverStatus.OSQP_NON_CVX)
         return QpSolution(
             x=None if x is None else np.asarray(x, dtype=float),
-            y=None if y is None else np.asarray(y, dtype=float),
             status_val=status_val,
             status=str(info.status),
             iterations=int(info.iter),
