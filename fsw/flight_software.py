@@ -24,6 +24,7 @@ from fsw.sequencer import (
     Decision,
     Sequencer,
     aero_descent_direct,
+    climbing_away,
     entry_burn_done,
     entry_burn_due,
     landing_burn_due,
@@ -384,7 +385,7 @@ class FlightSoftware:
 
     def _sequence_touchdown(self, nav: NavState) -> None:
         """The end of every flight, whatever flew it: touchdown from the landing burn (or a drop from just above
-        the deck, or an abort past the tilt limit), safed after it."""
+        the deck, or an abort when it climbs away or tilts past the limit), safed after it."""
         seq, t = self.sequencer, self.t_s
         burning = seq.mode == FlightMode.LANDING_BURN
         if burning and touched_down(nav, self.params, self.plant_touchdown):
@@ -392,6 +393,9 @@ class FlightSoftware:
         elif burning and stopped_above_deck(nav, self.params):
             h, vz = nav.feet_height_m(), float(nav.vel_ned_m_s[2])
             seq.enter(FlightMode.LANDED, t, f"stopped {h:.2f} m above the deck ({vz:+.2f} m/s): engine cut, dropped")
+        elif burning and climbing_away(nav, self.params):
+            h, vz = nav.feet_height_m(), float(nav.vel_ned_m_s[2])
+            seq.enter(FlightMode.ABORT, t, f"climbing away {h:.1f} m above the deck ({-vz:.1f} m/s up): engine cut")
         elif burning and tilt_abort_due(nav, self.params):
             seq.enter(FlightMode.ABORT, t, f"tilt {math.degrees(tilt_rad(nav.q_wxyz)):.0f} deg in the landing burn")
         elif seq.mode == FlightMode.LANDED and seq.time_in_mode(t) >= LANDED_TO_SAFED_S:

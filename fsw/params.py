@@ -38,6 +38,7 @@ _DEFS: Final = (
     ParamDef("SEQ_DROP_H_M", 1.0, 0.0, 5.0, "m", "feet height under which a stage stopped above the deck is dropped"),
     ParamDef("SEQ_DROP_VZ", 0.2, -1.0, 1.0, "m/s", "descent speed counted as stopped above the deck"),
     ParamDef("SEQ_ABORT_TILT", 60.0, 10.0, 180.0, "deg", "tilt in the landing burn that aborts"),
+    ParamDef("SEQ_CLIMB_VZ", 1.0, 0.1, 20.0, "m/s", "climbing speed in the landing burn that aborts (engine cut)"),
     # --- guidance ---------------------------------------------------------------------------------------
     ParamDef("GDN_ENTRY_ENG", 3.0, 1.0, 3.0, "", "engines lit in the entry burn (1 or 3)"),
     ParamDef("GDN_ENTRY_AIM_M", 0.0, -50_000.0, 50_000.0, "m", "entry burn aims this far past the target"),

@@ -81,6 +81,14 @@ def stopped_above_deck(nav: NavState, params: ParamStore) -> bool:
     return stopped and nav.feet_height_m() <= params["SEQ_DROP_H_M"]
 
 
+def climbing_away(nav: NavState, params: ParamStore) -> bool:
+    """LANDING_BURN -> ABORT with the engine cut: climbing at SEQ_CLIMB_VZ, the stage stopped higher than it can
+    be dropped from. At its throttle floor it would climb on until its propellant is gone and fall from
+    kilometres, wherever it had drifted (seen: 3.9 km up, 2.2 km from the ship); cut now, it falls from the
+    height it stopped at, inside the area cleared for the landing."""
+    return -float(nav.vel_ned_m_s[2]) >= params["SEQ_CLIMB_VZ"]
+
+
 def tilt_abort_due(nav: NavState, params: ParamStore) -> bool:
     """LANDING_BURN -> ABORT: tilted past SEQ_ABORT_TILT the burn no longer brakes the fall, it pushes the
     stage sideways (towards the ship, perhaps): the engines are cut."""

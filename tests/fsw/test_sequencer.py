@@ -21,6 +21,7 @@ from fsw.sequencer import (
     ModeRecord,
     Sequencer,
     aero_descent_direct,
+    climbing_away,
     entry_burn_done,
     entry_burn_due,
     landing_burn_due,
@@ -133,6 +134,14 @@ def test_stopped_above_deck_at_its_thresholds() -> None:
     assert stopped_above_deck(nav(X_CM + 0.3, vel=(0.0, 0.0, -0.8)), P)  # climbing away: dropped too
     # A normal touchdown, at 1.2-1.9 m/s (20 seeds of f9_downrange), never looks stopped on the way down.
     assert not stopped_above_deck(nav(X_CM + 0.05, vel=(0.0, 0.0, 1.0)), P)
+
+
+def test_climbing_away_at_its_threshold() -> None:
+    climb = P["SEQ_CLIMB_VZ"]
+    assert climbing_away(nav(40.0, vel=(0.0, 0.0, -climb)), P)  # the threshold counts (>=)
+    assert not climbing_away(nav(40.0, vel=(0.0, 0.0, -below(climb))), P)
+    assert not climbing_away(nav(40.0, vel=(0.0, 0.0, 0.0)), P)  # stopped: not yet climbing
+    assert not climbing_away(nav(500.0, vel=(0.0, 0.0, 80.0)), P)  # a landing burn braking a fall
 
 
 def test_tilt_abort_past_its_threshold() -> None:
@@ -376,6 +385,24 @@ def test_a_stage_still_descending_above_the_deck_keeps_burning() -> None:
     fsw = _in_landing_burn()
     fsw._sequence_touchdown(tilted(0.0, nav(X_CM + 0.6, vel=(0.0, 0.0, 1.2))))
     assert fsw.sequencer.mode == FlightMode.LANDING_BURN
+
+
+def test_a_stage_climbing_away_in_the_landing_burn_aborts_with_its_engine_cut() -> None:
+    fsw = _in_landing_burn()
+    rising = tilted(0.0, nav(X_CM + 23.4, vel=(0.0, 0.0, -1.2)))
+    fsw._sequence_touchdown(rising)
+    assert fsw.sequencer.mode == FlightMode.ABORT
+    assert "climbing away 23.4 m above the deck (1.2 m/s up)" in fsw.sequencer.history[-1].reason
+    fsw._nav = rising
+    fsw.task_guide()
+    assert fsw.engines == 0 and fsw.thrust_cmd_n == 0.0
+
+
+def test_a_stage_stopped_within_the_drop_height_is_dropped_not_aborted() -> None:
+    """The drop is checked first: a stage 0.3 m up and starting to climb lands on its legs."""
+    fsw = _in_landing_burn()
+    fsw._sequence_touchdown(tilted(0.0, nav(X_CM + 0.3, vel=(0.0, 0.0, -1.5))))
+    assert fsw.sequencer.mode == FlightMode.LANDED
 
 
 def test_a_stage_tilted_past_the_limit_in_the_landing_burn_aborts() -> None:
