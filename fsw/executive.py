@@ -104,6 +104,9 @@ class LoopStats:
         }
 
 
+_RESIDENT_KINDS = {"RssAnon:": "anonymous_mb", "RssFile:": "file_mb", "RssShmem:": "shared_memory_mb"}
+
+
 def resident_split_mb() -> dict[str, float] | None:
     """This process's resident memory now, by kind (Linux): private (anonymous: heap, arrays, the interpreter's
     objects) and mapped files (shared libraries, clean and shared with every process that maps them). The file
@@ -111,12 +114,9 @@ def resident_split_mb() -> dict[str, float] | None:
     the kernel holds it in its page cache (measured 2026-12-21, one file, two copies)."""
     split: dict[str, float] = {}
     try:
-        for line in Path("/proc/self/status").read_text().splitlines():
-            key = {"RssAnon:": "anonymous_mb", "RssFile:": "file_mb", "RssShmem:": "shared_memory_mb"}.get(
-                line.split(maxsplit=1)[0] if line else ""
-            )
-            if key is not None:
-                split[key] = int(line.split()[1]) / 1024.0
+        for fields in (line.split() for line in Path("/proc/self/status").read_text().splitlines()):
+            if fields and fields[0] in _RESIDENT_KINDS:
+                split[_RESIDENT_KINDS[fields[0]]] = int(fields[1]) / 1024.0
     except OSError:
         return None
     return split or None

@@ -40,9 +40,9 @@ def landing_solver(
     check_dualgap: bool = True,
     scaled_termination: bool = False,
 ) -> OsqpSession:
-    """OSQP set up for the landing plans: warm-started (each solve updates values only), unpolished, to 1e-4:
-    the plan is re-solved ten times a second, and the inputs flown are put inside the limits exactly. The last
-    three settings are the 3-D burn's to change (fsw/powered_descent.py says why)."""
+    """OSQP set up for the landing plans: warm-started (each solve updates values only), unpolished, to 1e-4
+    absolute: the plan is re-solved ten times a second, and the inputs flown are put inside the limits exactly.
+    The relative tolerance and how OSQP ends are the 3-D burn's to change (fsw/powered_descent.py says why)."""
     n_rows, n_z = A.shape
     return OsqpSession(
         P=P,
