@@ -57,7 +57,7 @@ MAX_ITER = 1500  # per solve: a bound on a bad call (warm-started solves take te
 #   slower than the residuals: 112 solves ran out of iterations or ended inaccurate with it, 5 without.
 # - The residuals are judged on the equilibrated problem, where every row counts alike. Unscaled, the
 #   kilometre of height at ignition sets the tolerance of every row (1e-3 of it is a metre of horizontal
-#   slack). Scaled, to OSQP's default 1e-3, none failed and the iterations' p99 was 275 (825 unscaled at 1e-4).
+#   slack). Scaled, to OSQP's default 1e-3, none failed and the iterations' p99 was 325 (825 unscaled at 1e-4).
 CHECK_DUALGAP = False
 SCALED_TERMINATION = True
 EPS_REL = 1e-3
