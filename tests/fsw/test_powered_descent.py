@@ -82,8 +82,8 @@ def test_even_burn_is_the_constant_deceleration_that_meets_the_aim() -> None:
 def test_a_plan_follows_its_own_model() -> None:
     """The discretisation is exact: the plan's inputs, held over each step and integrated finely through the
     continuous model (drag as a damping included), give the plan's states."""
-    # A cold start to convergence, tighter than flown (the model is the test, not the solver's tolerance: to
-    # 1e-3 of the kilometre of height, the horizontal drifts by 5 cm)
+    # A cold start to convergence, tighter than flown (the model is the test, not the solver's tolerance): at the
+    # 1e-3 flown the states drift from the plan by up to 14 cm, at 1e-5 by 3 cm
     qp = PoweredDescentQP(STEPS, WEIGHTS, max_iter=20000, eps_rel=1e-5)
     x = np.array([40.0, -25.0, -900.0, 4.0, -2.0, 120.0, 0.3, -0.2])
     ref = reference(2.0 * 900.0 / 120.0, damping_d=0.02)  # the even burn's time to go (drag aside)
