@@ -38,4 +38,4 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_gcs.py
 
 clean:
-	rm -rf runs .pytest_cache .mypy_cache .ruff_cache
+	rm -rf runs .pytest_cache .mypy_cache .ruff_cache .numba_cache
