@@ -35,7 +35,7 @@ from fsw.params import ParamStore
 from fsw.vehicle_model import LEG_AZIMUTHS_RAD, VehicleModel, air_density_array, air_density_kg_m3
 from fsw.wind_estimate import WindEstimator, crossflow_gain_per_s, crossflow_wind
 
-LIFT_JOIN_DEG = 15.0  # the vehicle's lift ramp below eq. 20's range (the plant reads the file the same way)
+LIFT_JOIN_DEG = 15.0  # the vehicle's lift ramps outside eq. 20's range, at 0 and 90 deg (the plant's, the same way)
 LANDING_THRUST_MARGIN = 0.8  # of one engine's full-thrust deceleration, kept for the feedback
 LATERAL_GAIN_SOFT = 8.0  # m/s^2 per rad: below this net lateral gain the landing burn hardly leans
 PLAN_PROFILE_POINTS = 65  # heights at which the time along the speed profile is integrated
@@ -661,17 +661,18 @@ class Guidance:
     def wind_push_m_s2(self, alt_m: np.ndarray, descent_m_s: np.ndarray, mass_kg: np.ndarray) -> np.ndarray:
         """Per row, the horizontal force per unit mass of eq. 20's body aerodynamics on an upright stage with no
         horizontal speed, falling at `descent_m_s` through the estimated wind (N x 2). The flow meets the
-        body at atan(wind / descent): near the deck it is nearly across the body, where the fits give their
-        largest coefficients (CD 3.6 and CL 2.1 at 80 deg), and the push stays at 1.4-2.1 m/s^2 in a 10-12 m/s
-        wind (30 t falling at 2 m/s) however slowly the stage falls. Drag acts along the flow, its horizontal
-        share sin(angle); lift across it, in the plane of axis and flow, downwind with the share cos(angle)."""
+        body at atan(wind / descent): near the deck it is nearly across the body, where the drag's fit is
+        largest (CD 3.6 at 80 deg, where the lift is 1.3, on its ramp to zero at broadside), and the push stays
+        at 1.4-2.0 m/s^2 in a 10-12 m/s wind (30 t falling at 2 m/s) however slowly the stage falls. Drag acts
+        along the flow, its horizontal share sin(angle); lift across it, in the plane of axis and flow,
+        downwind with the share cos(angle)."""
         return self._crossflow(alt_m, descent_m_s, mass_kg)[0]
 
     def wind_push_slope_m_s2(self, alt_m: np.ndarray, descent_m_s: np.ndarray, mass_kg: np.ndarray) -> np.ndarray:
         """Per row, how much the wind's push grows per radian the stage leans into the wind (per unit mass):
         the flow then meets the body at a larger angle, where eq. 20's fits give more lift and drag. Near the
-        deck in a crosswind it is a sixth of the thrust's own share (2.0 against 11.3 m/s^2 per rad, 30 t falling
-        at 2 m/s in a 10 m/s wind), which the axial-flow lift of `lean_effectiveness` does not see."""
+        deck in a crosswind it is an eighth of the thrust's own share (1.35 against 11.3 m/s^2 per rad, 30 t
+        falling at 2 m/s in a 10 m/s wind), which the axial-flow lift of `lean_effectiveness` does not see."""
         return self._crossflow(alt_m, descent_m_s, mass_kg)[1]
 
     def _crossflow(
@@ -689,6 +690,12 @@ class Guidance:
         cl_join = aero.cl0 + aero.cl_alpha_per_rad * join
         cl = np.where(above, aero.cl0 + aero.cl_alpha_per_rad * angle, cl_join * angle / join)
         cl_slope = np.where(above, aero.cl_alpha_per_rad, cl_join / join)
+        # And towards broadside it falls to zero at 90 deg, as the plant's does.
+        top = 0.5 * math.pi - join
+        cl_top = aero.cl0 + aero.cl_alpha_per_rad * top
+        broadside = angle > top
+        cl = np.where(broadside, cl_top * (0.5 * math.pi - angle) / join, cl)
+        cl_slope = np.where(broadside, -cl_top / join, cl_slope)
         cd = aero.cd0 + aero.cd_alpha_per_rad * angle + aero.cd_alpha2_per_rad2 * angle * angle
         cd_slope = aero.cd_alpha_per_rad + 2.0 * aero.cd_alpha2_per_rad2 * angle
         q_s = 0.5 * air_density_array(alt) * (fall * fall + across * across) * aero.reference_area_m2

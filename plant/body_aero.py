@@ -10,6 +10,14 @@ Eq. 20 has CL(0) = -0.207, which an axisymmetric body cannot have (the lift dire
 flow). Below LIFT_JOIN_DEG the lift coefficient rises linearly from zero to the fit's value there, so lift is
 continuous, zero in axial flow, and exact eq. 20 from LIFT_JOIN_DEG on. (Clipping at the fit's zero crossing,
 7.08 deg, would leave no lift at all below it and a cliff above.) The force acts at the centre of pressure.
+
+The fold has the same problem at broadside flow. Nose-first and tail-first readings of a flow at 90 deg give
+opposite lifts, both along the body axis (eq. 23: F_x = L sin(alpha) - D cos(alpha) = L there), so eq. 20's
+CL(90 deg) = 2.43 would make the axial force jump by 2 CL q S as the flow passes broadside. A cylinder in pure
+crossflow has no axial force. The jump is not academic: a stage leaning into a 12 m/s deck wind while it
+slows to 2-4 m/s meets it, 74 kN or 2.3 m/s^2 upwards on an empty stage, enough to stop a landing burn in the
+air. So from 90 - LIFT_JOIN_DEG up the lift falls linearly to zero at 90 deg, the mirror of the ramp at axial
+flow; eq. 20 is exact between the two.
 """
 
 from __future__ import annotations
@@ -28,12 +36,17 @@ LIFT_JOIN_DEG = 15.0
 # (area, CL0, CL_alpha, CD0, CD_alpha, CD_alpha2, x_cp): the vehicle file's eq. 20 in the kernels' order.
 BodyAeroParams = tuple[float, float, float, float, float, float, float]
 _LIFT_JOIN_RAD = math.radians(LIFT_JOIN_DEG)
+_LIFT_TOP_RAD = 0.5 * math.pi - _LIFT_JOIN_RAD  # where the lift starts falling to zero at broadside
 
 
 @kernel
 def lift_coefficient(cl0: float, cl_alpha_per_rad: float, alpha_folded_rad: float) -> float:
-    """Eq. 20 from LIFT_JOIN_DEG up; below it the straight line from zero to the fit (see module docstring)."""
+    """Eq. 20 between LIFT_JOIN_DEG and 90 - LIFT_JOIN_DEG; outside, straight lines to zero in axial and in
+    broadside flow (see module docstring)."""
     join = _LIFT_JOIN_RAD
+    top = _LIFT_TOP_RAD
+    if alpha_folded_rad > top:
+        return (cl0 + cl_alpha_per_rad * top) * (0.5 * math.pi - alpha_folded_rad) / join
     if alpha_folded_rad >= join:
         return cl0 + cl_alpha_per_rad * alpha_folded_rad
     return (cl0 + cl_alpha_per_rad * join) * alpha_folded_rad / join
@@ -41,7 +54,7 @@ def lift_coefficient(cl0: float, cl_alpha_per_rad: float, alpha_folded_rad: floa
 
 @kernel
 def coefficients(params: BodyAeroParams, alpha_folded_rad: float) -> tuple[float, float]:
-    """(CL, CD) of eq. 20 at the folded flow angle, lift ramped below LIFT_JOIN_DEG (module docstring)."""
+    """(CL, CD) of eq. 20 at the folded flow angle, lift ramped to zero at 0 and 90 deg (module docstring)."""
     _, cl0, cla, cd0, cda, cda2, _ = params
     a = alpha_folded_rad
     cl = lift_coefficient(cl0, cla, a)

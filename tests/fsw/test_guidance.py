@@ -278,8 +278,8 @@ def test_the_leans_own_push_is_the_plants_slope_into_the_wind(fall_m_s: float, w
 
     angle = math.atan2(wind_m_s, fall_m_s)
     step = 1e-5
-    # Away from the lift ramp's kink at 15 deg, where the slope has no single value.
-    assume(abs(angle - math.radians(15.0)) > 10 * step)
+    # Away from the lift ramps' kinks at 15 and 75 deg, where the slope has no single value.
+    assume(abs(angle - math.radians(15.0)) > 10 * step and abs(angle - math.radians(75.0)) > 10 * step)
     slope = (push_east(step) - push_east(-step)) / (2.0 * step)
     mine = float(g.wind_push_slope_m_s2(np.array([alt_m]), np.array([fall_m_s]), np.array([30_000.0]))[0])
     # 1e-6 relative: the central difference's error over 1e-5 rad; the two models are otherwise the same.

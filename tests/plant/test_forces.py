@@ -139,6 +139,34 @@ def test_body_aero_mirrors_between_nose_first_and_tail_first(alpha_deg: float) -
     assert nose[2] < 0.0  # the normal force opposes the crossflow (eq. 23 with positive CL, CD)
 
 
+def test_body_aero_lift_falls_to_zero_at_broadside() -> None:
+    # Nose-first at 80 deg: the lift is on its straight line from CL(75 deg) of eq. 20 to zero at 90 deg,
+    # two thirds of the way up; the drag is eq. 20's.
+    speed, a, rho = 12.0, math.radians(80.0), 1.2
+    q_s = 0.5 * rho * speed**2 * 173.85
+    cl = (-0.2070 + 1.676 * math.radians(75.0)) * 10.0 / 15.0
+    cd = 0.07854 - 0.3529 * a + 2.040 * a * a
+    fx, _, fz, *_ = AERO.wrench(speed * math.cos(a), 0.0, speed * math.sin(a), rho, X_CM)
+    assert fx == pytest.approx(q_s * (cl * math.sin(a) - cd * math.cos(a)), rel=1e-12)
+    assert fz == pytest.approx(q_s * (-cl * math.cos(a) - cd * math.sin(a)), rel=1e-12)
+
+
+@pytest.mark.parametrize("speed", [5.0, 12.0, 300.0])
+def test_body_aero_is_continuous_through_broadside(speed: float) -> None:
+    # A flow passing 90 deg turns the fold's nose-first reading into the tail-first one. The force must not
+    # jump: with eq. 20's CL(90 deg) = 2.43 the axial force would flip from +L to -L (2 CL q S, 74 kN in a
+    # 12 m/s wind at sea level). Either side of broadside by 1e-6 rad, the lift's ramp (slope CL(75)/15 deg,
+    # 7.6 per rad) and the drag's slope move the force by about 1e-5 q S.
+    rho, eps = 1.2, 1e-6
+    q_s = 0.5 * rho * speed**2 * 173.85
+    before = AERO.wrench(-speed * math.sin(eps), 0.0, speed * math.cos(eps), rho, X_CM)
+    after = AERO.wrench(speed * math.sin(eps), 0.0, speed * math.cos(eps), rho, X_CM)
+    for b, c in zip(before[:3], after[:3], strict=True):
+        assert abs(b - c) < 1e-4 * q_s
+    assert abs(before[0]) < 1e-4 * q_s  # no axial force in pure crossflow
+    assert before[2] == pytest.approx(-q_s * (0.07854 - 0.3529 * math.pi / 2 + 2.040 * (math.pi / 2) ** 2), rel=1e-5)
+
+
 def test_body_aero_matches_eq_23_nose_first() -> None:
     # Nose-first at alpha = 30 deg, beta = 0: F_x = L sin a - D cos a, F_z = -L cos a - D sin a.
     speed, a, rho = 500.0, math.radians(30.0), 0.1
