@@ -383,17 +383,26 @@ class FlightSoftware:
         else:
             self._sequence_touchdown(nav)
 
+    def can_hover(self, nav: NavState) -> bool:
+        """Whether one engine at its throttle floor weighs less than the stage: if not, it cannot stop and
+        stay stopped, only stop and climb."""
+        floor_n = self.model.min_throttle * self.model.thrust_per_engine_n
+        return floor_n <= nav.mass_kg * self.model.gravity_m_s2(nav.alt_m)
+
     def _sequence_touchdown(self, nav: NavState) -> None:
         """The end of every flight, whatever flew it: touchdown from the landing burn (or a drop from just above
         the deck, or an abort when it climbs away or tilts past the limit), safed after it."""
         seq, t = self.sequencer, self.t_s
         burning = seq.mode == FlightMode.LANDING_BURN
+        # The drop and the climb's cut are for a stage that cannot hover: one that can stops and sinks to the
+        # deck (the thesis set-up's ideal forces settle at 0.05 m/s; dropped from 0.42 m, it hit at 2.9 m/s).
+        floored = burning and not self.can_hover(nav)
         if burning and touched_down(nav, self.params, self.plant_touchdown):
             seq.enter(FlightMode.LANDED, t, "touchdown")
-        elif burning and stopped_above_deck(nav, self.params):
+        elif floored and stopped_above_deck(nav, self.params):
             h, vz = nav.feet_height_m(), float(nav.vel_ned_m_s[2])
             seq.enter(FlightMode.LANDED, t, f"stopped {h:.2f} m above the deck ({vz:+.2f} m/s): engine cut, dropped")
-        elif burning and climbing_away(nav, self.params):
+        elif floored and climbing_away(nav, self.params):
             h, vz = nav.feet_height_m(), float(nav.vel_ned_m_s[2])
             seq.enter(FlightMode.ABORT, t, f"climbing away {h:.1f} m above the deck ({-vz:.1f} m/s up): engine cut")
         elif burning and tilt_abort_due(nav, self.params):

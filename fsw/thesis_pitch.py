@@ -224,6 +224,10 @@ class ThesisPitchSoftware(FlightSoftware):
 
     ACTUATORS = "ideal_wrench"
 
+    def can_hover(self, nav: NavState) -> bool:
+        """The ideal forces reach zero: the set-up brakes to a standstill and sinks onto the deck."""
+        return True
+
     def __init__(self, mission: Mission, params: ParamStore) -> None:
         wrench = mission.vehicle.ideal_wrench
         if wrench is None:

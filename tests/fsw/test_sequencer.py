@@ -410,3 +410,29 @@ def test_a_stage_tilted_past_the_limit_in_the_landing_burn_aborts() -> None:
     fsw._sequence_touchdown(tilted(P["SEQ_ABORT_TILT"] + 1.0, nav(500.0)))
     assert fsw.sequencer.mode == FlightMode.ABORT
     assert "tilt 61 deg in the landing burn" in fsw.sequencer.history[-1].reason
+
+
+def test_only_a_stage_that_cannot_hover_is_dropped_or_cut_climbing() -> None:
+    """One engine's floor (40 % of 845 kN, 338 kN) outweighs 31 t (304 kN), not 40 t (392 kN): the heavy stage
+    can stop and stay stopped, so it is neither dropped from 0.6 m nor cut while it climbs."""
+    fsw = _in_landing_burn()
+    floor_n = fsw.model.min_throttle * fsw.model.thrust_per_engine_n
+    assert 31_000.0 * 9.81 < floor_n < 40_000.0 * 9.80
+    light = tilted(0.0, nav(X_CM + 0.6, vel=(0.0, 0.0, 0.0)))
+    heavy = dataclasses.replace(light, mass_kg=40_000.0)
+    assert not fsw.can_hover(light) and fsw.can_hover(heavy)
+    fsw._sequence_touchdown(heavy)
+    fsw._sequence_touchdown(dataclasses.replace(heavy, vel_ned_m_s=np.array([0.0, 0.0, -1.2])))
+    assert fsw.sequencer.mode == FlightMode.LANDING_BURN
+
+
+def test_the_thesis_set_up_sinks_onto_the_deck_instead_of_being_dropped() -> None:
+    """Its ideal forces brake to a standstill: 0.42 m up at 0.05 m/s it goes on braking (dropped, it hit the
+    deck at 2.9 m/s, over the thesis's 2 m/s limit)."""
+    from fsw.thesis_pitch import ThesisPitchSoftware
+    from tests.conftest import make_mission
+
+    fsw = ThesisPitchSoftware(make_mission("thesis_pitch"), ParamStore())
+    fsw.sequencer.enter(FlightMode.LANDING_BURN, 30.0, "test")
+    fsw._sequence_touchdown(tilted(0.0, nav(X_CM + 0.42, vel=(0.0, 0.0, 0.05))))
+    assert fsw.sequencer.mode == FlightMode.LANDING_BURN
