@@ -74,3 +74,15 @@ def test_ours_beats_the_thesis_on_the_whole_mission(raw: dict[str, object], cont
     assert float(np.mean(undisturbed.error_deg)) < mean_max
     assert float(np.max(undisturbed.error_deg)) < max_max
     assert max_difference_deg(flights[1.0e4], undisturbed) <= diff_max
+
+
+def test_the_whole_mission_sinks_onto_the_deck(raw: dict[str, object]) -> None:
+    """The set-up's ideal forces brake the fall to a standstill over the deck and sink onto it: the thesis
+    touches down at 0.09 m/s. The flight software must not treat it as a stage that cannot hover (dropped
+    from 0.42 m, every row of `booster compare` hit at 2.87 m/s). One flight of ~530 s, about 30 s of wall time:
+    the slow test above flies four."""
+    spec = FlightSpec("pid", "ours", 0.0)
+    trace = fly(flight_mission(raw, "thesis_pitch", spec, ()), spec, seed=1)
+    assert trace.outcome == "landed"
+    assert trace.touchdown is not None
+    assert trace.touchdown["vertical_speed_m_s"] < 0.2  # the set-up's sink rate, with margin; 2 m/s is the limit
