@@ -131,7 +131,7 @@ class BurnGuidance:
         model, mass = self.g.model, nav.mass_kg
         v_down = max(float(nav.vel_ned_m_s[2]), 0.0)
         light = nav.feet_height_m() - v_down * unlit_s - self._gate_m()
-        bounds = (model.min_throttle * model.thrust_per_engine_n / mass, model.thrust_per_engine_n / mass)
+        bounds = (model.floor_thrust_n / mass, model.thrust_per_engine_n / mass)
         burn = even_burn(
             light,
             v_down,
@@ -231,7 +231,7 @@ class BurnGuidance:
             k_h[k] = damping / m_k
             k_d[k] = self._drag_per_m(h, m_k) * speed
             tilt[k] = math.tan(g.tilt_limit_rad(feet))
-            up_min[k] = model.min_throttle * full / m_k if lit else 0.0
+            up_min[k] = model.floor_thrust_n / m_k if lit else 0.0
             up_max[k] = full / m_k * math.cos(math.atan(tilt[k])) if lit else 0.0
             rate[k] = axis_rate * up
             # The throttle's rate limit; none across the step the engine lights (it starts at its floor).

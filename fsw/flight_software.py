@@ -384,10 +384,9 @@ class FlightSoftware:
             self._sequence_touchdown(nav)
 
     def can_hover(self, nav: NavState) -> bool:
-        """Whether one engine at its throttle floor weighs less than the stage: if not, it cannot stop and
-        stay stopped, only stop and climb."""
-        floor_n = self.model.min_throttle * self.model.thrust_per_engine_n
-        return floor_n <= nav.mass_kg * self.model.gravity_m_s2(nav.alt_m)
+        """Whether one engine at its throttle floor pushes no harder than the stage weighs: if it pushes harder,
+        the stage cannot stop and stay stopped, only stop and climb."""
+        return self.model.floor_thrust_n <= nav.mass_kg * self.model.gravity_m_s2(nav.alt_m)
 
     def _sequence_touchdown(self, nav: NavState) -> None:
         """The end of every flight, whatever flew it: touchdown from the landing burn (or a drop from just above

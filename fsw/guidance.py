@@ -474,7 +474,7 @@ class Guidance:
     def final_deceleration_m_s2(self, mass_kg: float) -> float:
         """The gentle last part of the profile: never below what the throttle floor gives (with margin), or
         a stage that cannot hover would stop above the deck."""
-        floor = self.model.min_throttle * self.model.thrust_per_engine_n / mass_kg - self.model.gravity_m_s2(0.0)
+        floor = self.model.floor_thrust_n / mass_kg - self.model.gravity_m_s2(0.0)
         return max(self.params["GDN_FINAL_ACC"], 1.2 * floor)
 
     def reference_deceleration_m_s2(self, mass_kg: float) -> float:

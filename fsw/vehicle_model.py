@@ -104,6 +104,7 @@ class VehicleModel:
         eng = v.engines
         self.thrust_per_engine_n = eng.thrust_per_engine_n
         self.min_throttle = eng.min_throttle
+        self.floor_thrust_n = eng.min_throttle * eng.thrust_per_engine_n  # one engine at its throttle floor
         self.mdot_per_n = 1.0 / (G0_M_S2 * eng.isp_s)
         self.gimbal_max_rad = eng.gimbal_max_rad
         self.gimbal_rate_rad_s = eng.gimbal_rate_rad_s

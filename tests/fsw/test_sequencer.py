@@ -416,7 +416,7 @@ def test_only_a_stage_that_cannot_hover_is_dropped_or_cut_climbing() -> None:
     """One engine's floor (40 % of 845 kN, 338 kN) outweighs 31 t (304 kN), not 40 t (392 kN): the heavy stage
     can stop and stay stopped, so it is neither dropped from 0.6 m nor cut while it climbs."""
     fsw = _in_landing_burn()
-    floor_n = fsw.model.min_throttle * fsw.model.thrust_per_engine_n
+    floor_n = fsw.model.floor_thrust_n
     assert 31_000.0 * 9.81 < floor_n < 40_000.0 * 9.80
     light = tilted(0.0, nav(X_CM + 0.6, vel=(0.0, 0.0, 0.0)))
     heavy = dataclasses.replace(light, mass_kg=40_000.0)
