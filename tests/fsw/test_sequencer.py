@@ -413,7 +413,7 @@ def test_a_stage_tilted_past_the_limit_in_the_landing_burn_aborts() -> None:
 
 
 def test_only_a_stage_that_cannot_hover_is_dropped_or_cut_climbing() -> None:
-    """One engine's floor (40 % of 845 kN, 338 kN) outweighs 31 t (304 kN), not 40 t (392 kN): the heavy stage
+    """One engine's floor (40 % of 854 kN, 342 kN) outweighs 31 t (304 kN), not 40 t (392 kN): the heavy stage
     can stop and stay stopped, so it is neither dropped from 0.6 m nor cut while it climbs."""
     fsw = _in_landing_burn()
     floor_n = fsw.model.floor_thrust_n
