@@ -49,18 +49,16 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def _cmd_plant(args: argparse.Namespace) -> int:
+    mission = _mission(args)
+    from booster.link import LOCKSTEP_SPIN_S, UdpTransport
+
+    # The port first, for launchers using --port 0: the physics' imports and kernels load (seconds on a first
+    # run, which compiles them) while the FSW started on this line loads its own.
+    udp = UdpTransport(args.host, args.port, spin_s=0.0 if args.realtime else LOCKSTEP_SPIN_S)
+    print(f"port {udp.local_port}", flush=True)
     from plant.server import serve
 
-    mission = _mission(args)
-    return serve(
-        mission,
-        seed=args.seed,
-        port=args.port,
-        out_dir=args.out,
-        realtime=args.realtime,
-        speed=args.speed,
-        host=args.host,
-    )
+    return serve(mission, seed=args.seed, out_dir=args.out, realtime=args.realtime, speed=args.speed, transport=udp)
 
 
 def _address(text: str) -> tuple[str, int]:

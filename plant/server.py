@@ -19,7 +19,7 @@ from pathlib import Path
 
 from booster import protocol as p
 from booster.heap import freeze_startup_heap
-from booster.link import LOCKSTEP_SPIN_S, MavEndpoint, MavMessage, Transport, UdpTransport
+from booster.link import MavEndpoint, MavMessage, Transport
 from booster.mission import Mission
 from plant.actuators import ActuatorCommand
 from plant.hil_codec import HilEncoder, statustext
@@ -226,22 +226,14 @@ def serve(
     mission: Mission,
     *,
     seed: int,
-    port: int,
     out_dir: Path,
     realtime: bool,
     speed: float,
-    host: str = p.LOCALHOST,
-    transport: Transport | None = None,
+    transport: Transport,
 ) -> int:
     """Run the HIL server until touchdown, time limit or a lost FSW; 0 when landed, 1 otherwise."""
     logging.basicConfig(level=logging.INFO, format="%(asctime)s plant %(levelname)s %(message)s", stream=sys.stderr)
-    # Built before the port is told: a first run compiles the physics kernels (seconds), and a FSW started on
-    # the port meanwhile would hear nothing.
     plant = Plant(mission, seed)
-    if transport is None:
-        udp = UdpTransport(host, port, spin_s=0.0 if realtime else LOCKSTEP_SPIN_S)
-        print(f"port {udp.local_port}", flush=True)  # first line on stdout, for launchers using --port 0
-        transport = udp
     endpoint = MavEndpoint(transport, p.SYSID_PLANT, p.COMPID_PLANT)
     server = HilServer(plant, endpoint, realtime=realtime, speed=speed)
     log.info("%s: serving %s, seed %d", mission.name, "real time" if realtime else "lockstep", seed)
