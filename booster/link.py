@@ -20,6 +20,8 @@ os.environ.setdefault("MAVLINK20", "1")  # for pymavlink.mavutil users in the sa
 # The development dialect: common plus AVAILABLE_MODES and CURRENT_MODE, which the FSW announces.
 from pymavlink.dialects.v20 import development as mavlink
 
+from booster import framing
+
 MavMessage = Any  # pymavlink's generated message classes carry no type information
 MAX_DATAGRAM = 65_535
 # In lockstep each process waits for the other about a millisecond a frame: polling the socket for up to this
@@ -153,6 +155,9 @@ class MavEndpoint:
         self.counters = LinkCounters()
 
     def pack(self, message: MavMessage) -> bytes:
+        fast = framing.encode(message, self.mav)
+        if fast is not None:
+            return fast
         data: bytes = message.pack(self.mav)
         return data
 
@@ -167,6 +172,9 @@ class MavEndpoint:
         self.counters.messages_out += 1
 
     def _parse(self, data: bytes) -> list[MavMessage]:
+        fast = framing.decode_datagram(data)
+        if fast is not None:
+            return fast
         try:
             parsed = self.mav.parse_buffer(data) or []
         except (mavlink.MAVError, ValueError, IndexError, TypeError):
