@@ -42,7 +42,8 @@ class _Layout:
     fields: tuple[tuple[int, int], ...]
     identity: bool  # the unpacked tuple is already the constructor's arguments
     has_text: bool  # char arrays come out as bytes, stripped of their trailing NULs
-    # Encoding: the wire-order attribute names and their array lengths (0 for a scalar).
+    # Encoding: the wire-order attributes to pack and their array lengths (0 for a scalar). A string is packed
+    # from the bytes the constructor kept (`_<field>_raw`), as pymavlink's generated `pack` does.
     wire: tuple[tuple[str, int], ...]
 
 
@@ -55,7 +56,11 @@ def _layout(cls: type) -> _Layout:
     fields = tuple((starts[k], lengths[k] if lengths[k] > 1 else 0) for k in orders)
     identity = all(n == 0 for _, n in fields) and [s for s, _ in fields] == list(range(len(fields)))
     # (Not `array_lengths`: its order is the constructor's in some classes and the wire's in others.)
-    wire = tuple((name, n if n > 1 else 0) for name, n in zip(c.ordered_fieldnames, lengths, strict=True))
+    types = dict(zip(c.fieldnames, c.fieldtypes, strict=True))
+    wire = tuple(
+        (f"_{name}_raw" if types[name] == "char" else name, n if n > 1 else 0)
+        for name, n in zip(c.ordered_fieldnames, lengths, strict=True)
+    )
     text = "s" in c.unpacker.format
     return _Layout(cls, int(c.id), bytes((c.crc_extra,)), c.unpacker, fields, identity, text, wire)
 
@@ -111,11 +116,11 @@ def decode_datagram(data: bytes) -> list[MavMessage] | None:
 
 
 def encode(message: MavMessage, mav: Any) -> bytes | None:
-    """The packet pymavlink's `message.pack(mav)` gives, for an unsigned link and a message without char
-    arrays; None otherwise (then pymavlink packs). Unlike pymavlink it leaves the message's own buffers alone:
-    nothing reads them from a sent message."""
+    """The packet pymavlink's `message.pack(mav)` gives, for an unsigned link; None otherwise (then pymavlink
+    packs and signs). Unlike pymavlink it leaves the message's own buffers alone: nothing reads them from a sent
+    message."""
     layout = _BY_CLASS.get(type(message))
-    if layout is None or layout.has_text or mav.signing.sign_outgoing:
+    if layout is None or mav.signing.sign_outgoing:
         return None
     values: list[Any] = []
     for name, n in layout.wire:

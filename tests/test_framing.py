@@ -85,11 +85,8 @@ def _same_message(fast: Any, slow: Any) -> None:
     assert fast.get_srcSystem() == slow.get_srcSystem() and fast.get_srcComponent() == slow.get_srcComponent()
 
 
-NON_TEXT = [c for c in CLASSES if "s" not in c.unpacker.format]
-
-
 @settings(max_examples=400, deadline=None)
-@given(messages(NON_TEXT))
+@given(messages(CLASSES))
 def test_encoding_gives_pymavlinks_bytes(message: Any) -> None:
     link = _link()
     fast = framing.encode(message, link)
@@ -109,8 +106,11 @@ def test_decoding_gives_pymavlinks_messages(batch: list[Any]) -> None:
         _same_message(f, s)
 
 
-def test_text_messages_are_left_to_pymavlink_on_the_way_out() -> None:
-    assert framing.encode(mavlink.MAVLink_statustext_message(6, b"hello", 0, 0), _link()) is None
+def test_strings_are_packed_as_pymavlink_packs_them() -> None:
+    """From the bytes given to the constructor: a name of exactly the field's size has no terminating NUL."""
+    for text in (b"", b"pitch_deg", b"0123456789", b"0123456789-too-long"):
+        message = mavlink.MAVLink_named_value_float_message(1234, text, 2.5)
+        assert framing.encode(message, _link()) == message.pack(_link())
 
 
 def test_signed_links_are_left_to_pymavlink() -> None:
