@@ -100,6 +100,10 @@ class Plant:
         self.frames = 0
         self.mission_time_s = 0.0
         self.finished: Touchdown | None = None
+        # No point of the stage is farther from its centre of mass than this: above it no contact is possible,
+        # and the lowest point (a tenth of the physics step) is not worth computing.
+        legs = mission.vehicle.legs
+        self._reach_m = mission.vehicle.length_m + max(legs.footprint_radius_m, legs.stowed_radius_m)
 
     # --- wind and inputs ---------------------------------------------------------------------------------
     def _wind_at(self, y: list[float], t_s: float) -> tuple[float, float, float]:
@@ -174,7 +178,7 @@ class Plant:
             self._wind = self._wind_at(self.state, self.mission_time_s)
             inp = self._inputs()
             y_next = rk4_step(self.model, self.state, inp, self.dt_s)
-            if self._contact(y_next)[0] <= 0.0:
+            if -y_next[dx.POS_D] <= self._reach_m and self._contact(y_next)[0] <= 0.0:
                 y_next, fraction = self._locate_contact(self.state, inp)
                 self.state = y_next
                 self.mission_time_s += fraction * self.dt_s

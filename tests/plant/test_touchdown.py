@@ -195,3 +195,24 @@ def test_tilted_stage_the_lowest_foot_drops_by_r_sin_tilt(tilt_deg: float, headi
     tilt = math.radians(tilt_deg)
     assert is_foot
     assert alt == pytest.approx(h - x_cm * math.cos(tilt) - FOOT_M * math.sin(tilt), abs=GEOMETRY_TOL_M)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    roll_deg=st.floats(-180.0, 180.0),
+    pitch_deg=st.floats(-90.0, 90.0),
+    yaw_deg=st.floats(-180.0, 180.0),
+    x_cm_share=st.floats(0.0, 1.0),
+    legs_out=st.booleans(),
+)
+def test_no_point_of_the_stage_reaches_below_its_length_plus_leg_span(
+    roll_deg: float, pitch_deg: float, yaw_deg: float, x_cm_share: float, legs_out: bool
+) -> None:
+    """The bound the plant skips the contact test under (Plant._reach_m): with the centre of mass higher than
+    the length plus the legs' span, whatever the attitude, the lowest point is above the deck."""
+    q = quat_from_euler_rad(math.radians(roll_deg), math.radians(pitch_deg), math.radians(yaw_deg))
+    reach = LENGTH_M + max(FOOT_M, SKIRT_M)
+    alt, _ = lowest_point_alt_m(
+        (0.0, 0.0, -reach), q, x_cm_share * LENGTH_M, LENGTH_M, FOOT_M if legs_out else 0.0, SKIRT_M
+    )
+    assert alt >= 0.0
