@@ -98,9 +98,9 @@ class StateHistory:
     once (it was a Python loop over a second of them, a quarter of a millisecond per update)."""
 
     def __init__(self, length: int) -> None:
-        self._t = np.empty(length)
-        self._p = np.empty((length, 3))
-        self._v = np.empty((length, 3))
+        self._t = np.zeros(length)
+        self._p = np.zeros((length, 3))  # zeros, not empty: `correct` adds to unfilled slots too
+        self._v = np.zeros((length, 3))
         self._q: list[Quat] = [(1.0, 0.0, 0.0, 0.0)] * length
         self._start = 0  # the oldest record's slot
         self._n = 0
@@ -144,10 +144,10 @@ class StateHistory:
         return self._q[slot]
 
     def correct(self, dp: np.ndarray, dv: np.ndarray) -> None:
-        """Every stored estimate takes the filter's correction."""
-        slots = self._slots()
-        self._p[slots] += dp
-        self._v[slots] += dv
+        """Every stored estimate takes the filter's correction. The whole ring at once: a slot not yet filled
+        is overwritten before it is read, and the add costs less than picking out the filled ones."""
+        self._p += dp
+        self._v += dv
 
     def records(self) -> list[tuple[float, np.ndarray, np.ndarray, Quat]]:
         """Oldest first, as copies."""
