@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from booster.frames import Quat, Vec3, rotation_matrix
+from booster.jit import kernel
 from fsw.params import ParamStore
 
 
@@ -140,11 +141,14 @@ class DisturbanceObserver:
             self._last_applied = (m0, m1, m2)
 
 
-def pointing_error_b(q: Quat, x_des_ned: Vec3) -> tuple[np.ndarray, float]:
-    """Rotation (body axes, rad) that takes the stage axis onto x_des, and its angle."""
-    r0, r1, r2 = rotation_matrix(q)
-    xn, xe, xd = float(x_des_ned[0]), float(x_des_ned[1]), float(x_des_ned[2])
-    # d = R^T x_des, normalised (in floats: numpy's per-call cost on 3-vectors was most of the controller's)
+_rotation_matrix = kernel(rotation_matrix)
+
+
+@kernel
+def _pointing_error(q: Quat, xn: float, xe: float, xd: float) -> tuple[float, float, float]:
+    """(theta_y, theta_z, angle) of `pointing_error_b` (theta_x is always 0), in floats."""
+    r0, r1, r2 = _rotation_matrix(q)
+    # d = R^T x_des, normalised
     dx = r0[0] * xn + r1[0] * xe + r2[0] * xd
     dy = r0[1] * xn + r1[1] * xe + r2[1] * xd
     dz = r0[2] * xn + r1[2] * xe + r2[2] * xd
@@ -154,14 +158,79 @@ def pointing_error_b(q: Quat, x_des_ned: Vec3) -> tuple[np.ndarray, float]:
     angle = math.atan2(s, dx)
     if s < 1e-9:
         # Aligned, or exactly opposite: then any axis will do; pitch is the one the flip uses.
-        return (np.array([0.0, angle, 0.0]) if dx < 0.0 else np.zeros(3)), angle
-    return np.array([0.0, -dz / s * angle, dy / s * angle]), angle
+        return (angle, 0.0, angle) if dx < 0.0 else (0.0, 0.0, angle)
+    return -dz / s * angle, dy / s * angle, angle
+
+
+def pointing_error_b(q: Quat, x_des_ned: Vec3) -> tuple[np.ndarray, float]:
+    """Rotation (body axes, rad) that takes the stage axis onto x_des, and its angle."""
+    q_f = (float(q[0]), float(q[1]), float(q[2]), float(q[3]))
+    theta_y, theta_z, angle = _pointing_error(q_f, float(x_des_ned[0]), float(x_des_ned[1]), float(x_des_ned[2]))
+    return np.array([0.0, theta_y, theta_z]), angle
+
+
+# (kp, rate_max, kr, ki, i_max, roll_kd, stop_margin): AttitudeGains in the kernel's order.
+_GainTuple = tuple[float, float, float, float, float, float, float]
+_Vec3 = tuple[float, float, float]
+
+
+@kernel
+def _attitude_law(
+    q: Quat,
+    w: _Vec3,
+    x_des: _Vec3,
+    inertia: _Vec3,
+    accel_limit: _Vec3,
+    dt: float,
+    gains: _GainTuple,
+    integral: _Vec3,
+) -> tuple[bool, _Vec3, float, _Vec3, _Vec3]:
+    """`AttitudeController.update` on floats: (valid, moment, pointing error, rate command, new integral). Compiled:
+    in CPython the per-axis arithmetic on Python floats cost more than the rest of the control task."""
+    q0, q1, q2, q3 = q
+    w0, w1, w2 = w
+    x0, x1, x2 = x_des
+    i0, i1, i2 = inertia
+    a0, a1, a2 = accel_limit
+    kp, rate_max, kr, ki, i_max, roll_kd, stop_margin = gains
+    finite = True
+    for v in (q0, q1, q2, q3, w0, w1, w2, x0, x1, x2, i0, i1, i2, a0, a1, a2, dt):
+        finite = finite and math.isfinite(v)
+    x_size = math.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
+    if not finite or dt <= 0.0 or x_size < 1e-9:
+        return False, (0.0, 0.0, 0.0), math.nan, (0.0, 0.0, 0.0), integral
+    theta_y, theta_z, angle = _pointing_error(q, x0, x1, x2)
+    # Never ask for a rate the available authority could not stop within the remaining angle.
+    stop_y = math.sqrt(2.0 * stop_margin * max(a1, 1e-9) * abs(theta_y))
+    stop_z = math.sqrt(2.0 * stop_margin * max(a2, 1e-9) * abs(theta_z))
+    rate_y = math.copysign(min(kp * abs(theta_y), stop_y, rate_max), theta_y)
+    rate_z = math.copysign(min(kp * abs(theta_z), stop_z, rate_max), theta_z)
+    e0, e1, e2 = 0.0, rate_y - w1, rate_z - w2
+    # Anti-windup: the integral term alone never exceeds i_max, nor half of what the actuators can do on that
+    # axis (an integrator wound past the authority keeps pushing long after the error has turned).
+    if ki > 0.0:
+        b0, b1, b2 = min(i_max, 0.5 * a0) / ki, min(i_max, 0.5 * a1) / ki, min(i_max, 0.5 * a2) / ki
+        n0 = min(max(integral[0] + e0 * dt, -b0), b0)
+        n1 = min(max(integral[1] + e1 * dt, -b1), b1)
+        n2 = min(max(integral[2] + e2 * dt, -b2), b2)
+    else:
+        n0, n1, n2 = 0.0, 0.0, 0.0
+    alpha0 = -roll_kd * w0
+    alpha1 = kr * e1 + ki * n1
+    alpha2 = kr * e2 + ki * n2
+    hx, hy, hz = i0 * w0, i1 * w1, i2 * w2  # I omega
+    moment = (
+        i0 * alpha0 + (w1 * hz - w2 * hy),
+        i1 * alpha1 + (w2 * hx - w0 * hz),
+        i2 * alpha2 + (w0 * hy - w1 * hx),
+    )
+    return True, moment, angle, (0.0, rate_y, rate_z), (n0, n1, n2)
 
 
 class AttitudeController:
     def __init__(self, gains: AttitudeGains) -> None:
         self.gains = gains
-        self._integral: tuple[float, ...] = (0.0, 0.0, 0.0)
+        self._integral: tuple[float, float, float] = (0.0, 0.0, 0.0)
         self.rejected = 0
 
     def reset(self) -> None:
@@ -176,38 +245,19 @@ class AttitudeController:
         accel_limit_rad_s2: tuple[float, float, float],
         dt: float,
     ) -> AttitudeOutput:
-        # Per axis in floats, as pointing_error_b.
-        w = (float(omega_b_rad_s[0]), float(omega_b_rad_s[1]), float(omega_b_rad_s[2]))
-        inputs = (*q, *w, *x_des_ned, *inertia_kg_m2, *accel_limit_rad_s2, dt)
-        x_size = math.sqrt(sum(float(c) * float(c) for c in x_des_ned))
-        if not all(math.isfinite(v) for v in inputs) or dt <= 0.0 or x_size < 1e-9:
+        g = self.gains
+        valid, moment, angle, rate_cmd, integral = _attitude_law(
+            (float(q[0]), float(q[1]), float(q[2]), float(q[3])),
+            (float(omega_b_rad_s[0]), float(omega_b_rad_s[1]), float(omega_b_rad_s[2])),
+            (float(x_des_ned[0]), float(x_des_ned[1]), float(x_des_ned[2])),
+            (float(inertia_kg_m2[0]), float(inertia_kg_m2[1]), float(inertia_kg_m2[2])),
+            (float(accel_limit_rad_s2[0]), float(accel_limit_rad_s2[1]), float(accel_limit_rad_s2[2])),
+            float(dt),
+            (g.kp_per_s, g.rate_max_rad_s, g.kr_per_s, g.ki_per_s2, g.i_max_rad_s2, g.roll_kd_per_s, g.stop_margin),
+            self._integral,
+        )
+        if not valid:
             self.rejected += 1
             return AttitudeOutput((0.0, 0.0, 0.0), math.nan, (0.0, 0.0, 0.0), False)
-        g = self.gains
-        theta, angle = pointing_error_b(q, x_des_ned)
-        rate_cmd = [0.0, 0.0, 0.0]
-        for axis in (1, 2):
-            err = float(theta[axis])
-            # Never ask for a rate the available authority could not stop within the remaining angle.
-            stop = math.sqrt(2.0 * g.stop_margin * max(accel_limit_rad_s2[axis], 1e-9) * abs(err))
-            rate_cmd[axis] = math.copysign(min(g.kp_per_s * abs(err), stop, g.rate_max_rad_s), err)
-        rate_err = (0.0, rate_cmd[1] - w[1], rate_cmd[2] - w[2])
-        # Anti-windup: the integral term alone never exceeds i_max, nor half of what the actuators can do on
-        # that axis (an integrator wound past the authority keeps pushing long after the error has turned).
-        if g.ki_per_s2 > 0.0:
-            bounds = [min(g.i_max_rad_s2, 0.5 * float(a)) / g.ki_per_s2 for a in accel_limit_rad_s2]
-            self._integral = tuple(
-                min(max(i + e * dt, -b), b) for i, e, b in zip(self._integral, rate_err, bounds, strict=True)
-            )
-        else:
-            self._integral = (0.0, 0.0, 0.0)
-        alpha = [g.kr_per_s * e + g.ki_per_s2 * i for e, i in zip(rate_err, self._integral, strict=True)]
-        alpha[0] = -g.roll_kd_per_s * w[0]
-        ix, iy, iz = (float(i) for i in inertia_kg_m2)
-        hx, hy, hz = ix * w[0], iy * w[1], iz * w[2]  # I omega
-        moment = (
-            ix * alpha[0] + (w[1] * hz - w[2] * hy),
-            iy * alpha[1] + (w[2] * hx - w[0] * hz),
-            iz * alpha[2] + (w[0] * hy - w[1] * hx),
-        )
-        return AttitudeOutput(moment, angle, (rate_cmd[0], rate_cmd[1], rate_cmd[2]), True)
+        self._integral = integral
+        return AttitudeOutput(moment, angle, rate_cmd, True)

@@ -11,7 +11,10 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from booster.frames import Quat, Vec3, body_x_ned, rotation_matrix
+from booster.jit import python_function
 from fsw.control import AttitudeController, AttitudeGains, DisturbanceObserver, Pid, attitude_gains, pointing_error_b
+from fsw.control import _attitude_law as attitude_law
+from fsw.control import _pointing_error as pointing_error
 from fsw.params import ParamStore
 from fsw.vehicle_model import VehicleModel
 from tests.conftest import make_mission
@@ -478,3 +481,52 @@ def test_observer_is_not_disturbed_by_one_dropped_sample() -> None:
         omega = omega + DT * (M + D) / J
         if k >= 340:
             assert abs(float(obs.estimate[1]) - 4e4) <= 0.01 * 4e4
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    q=unit_quats(),
+    x_des=st.one_of(directions(), st.just((0.0, 0.0, 0.0)), st.just((-1.0, 0.0, 0.0))),
+    omega=st.tuples(*[st.floats(-1.0, 1.0)] * 3),
+    accel=st.tuples(*[st.one_of(st.just(0.0), st.floats(1e-4, 10.0))] * 3),
+    integral=st.tuples(*[st.floats(-1.0, 1.0)] * 3),
+    gains=gains_strategy,
+    spoil=st.one_of(st.none(), st.tuples(st.integers(0, 16), st.sampled_from(NON_FINITE))),
+)
+def test_the_compiled_attitude_law_is_its_source_to_the_bit(
+    q: Quat,
+    x_des: Vec3,
+    omega: Vec3,
+    accel: Vec3,
+    integral: Vec3,
+    gains: AttitudeGains,
+    spoil: tuple[int, float] | None,
+) -> None:
+    """The kernel against its own Python source (zero authority, a zero or reversed setpoint and non-finite
+    inputs included): the same IEEE operations in the same order, so equal bits, signed zeros and NaNs alike."""
+    flat = [*q, *omega, *x_des, 5e4, 5e6, 5e6, *accel, DT]
+    if spoil is not None:
+        flat[spoil[0]] = spoil[1]
+    args = (
+        tuple(flat[0:4]),
+        tuple(flat[4:7]),
+        tuple(flat[7:10]),
+        tuple(flat[10:13]),
+        tuple(flat[13:16]),
+        flat[16],
+        (gains.kp_per_s, gains.rate_max_rad_s, gains.kr_per_s, gains.ki_per_s2, gains.i_max_rad_s2,
+         gains.roll_kd_per_s, gains.stop_margin),
+        integral,
+    )  # fmt: skip
+    compiled = attitude_law(*args)
+    source = python_function(attitude_law)(*args)
+
+    def bits(value: object) -> object:
+        if isinstance(value, tuple):
+            return tuple(bits(v) for v in value)
+        return float(value).hex() if isinstance(value, float) else value
+
+    assert bits(compiled) == bits(source)
+    if spoil is None and any(x_des):
+        x = (float(x_des[0]), float(x_des[1]), float(x_des[2]))
+        assert bits(pointing_error(q, *x)) == bits(python_function(pointing_error)(q, *x))
