@@ -1,9 +1,10 @@
 """`booster fsw`: the fixed-rate executive. The only FSW module with sockets and clocks.
 
 One cycle per frame, its tasks in data-flow order from one table (task, divider, budget, phase), every cycle
-timed. The control phase ends with the actuator answer; the background phase (the impact prediction and the
-10 Hz landing plan, whose results the next cycle's guidance reads) runs after it, while the plant steps, as a
-slow rate group does beside the fast one: a landing-plan solve (about 1.5 ms) then delays no answer.
+timed. The control phase ends with the actuator answer; the background phase (the guidance for the next
+cycle, the impact prediction and the 10 Hz landing plan, whose results the next cycle reads) runs after it,
+while the plant steps, as a slower rate group does beside the fast one: a landing-plan solve (about 1.5 ms)
+then delays no answer, and the guidance (60-150 us a cycle) is off the lockstep's critical path.
 Lockstep: one cycle per HIL_SENSOR frame, answered with HIL_ACTUATOR_CONTROLS for that frame; a frame the
 plant resends (our answer was lost) gets the same answer again, not a second cycle. Until separation the
 frames are answered at most at the wall-clock rate, so a vehicle waiting on the pad for its operator does not
@@ -286,9 +287,10 @@ class Executive:
             Task("read_sensors", 1, 0.1, self._task_read_sensors),
             Task("estimate", 1, 0.8, fsw.task_estimate),
             Task("sequence", 1, 0.1, fsw.task_sequence),
-            Task("guide", 1, 0.2, fsw.task_guide),
+            Task("guide", 1, 0.2, fsw.task_guide_now),
             Task("control_allocate", 1, 0.8, fsw.task_control_and_allocate),
             Task("command", 1, 0.1, fsw.task_command),
+            Task("guide_ahead", 1, 0.2, fsw.task_guide_ahead, background=True),
             Task("predict", 1, 1.0, fsw.task_predict, background=True),
             Task("plan", 10, 5.0, fsw.task_plan, background=True),
         )

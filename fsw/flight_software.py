@@ -82,6 +82,8 @@ class CycleOutputs:
 
 class FlightSoftware:
     ACTUATORS = "full"  # the actuator model this class flies (fsw.thesis_pitch: ideal_wrench)
+    # Guidance for the next cycle, after the answer (`task_guide_ahead`), except in a cycle whose mode is new.
+    GUIDE_AHEAD = True
 
     def __init__(self, mission: Mission, params: ParamStore) -> None:
         if mission.vehicle.actuators != self.ACTUATORS:
@@ -100,6 +102,8 @@ class FlightSoftware:
         self._mpc_due_frame = 0
         self._predict_job: Sliced[None] | None = None
         self._predict_due_frame = 0
+        self._guided_mode: FlightMode | None = None  # the mode the guidance output was made in
+        self._guided_now = False  # this cycle's guidance already ran before the control
         self.mpc_solve_times_s: list[float] = []
         self._mpc_ok = False
         self.model = VehicleModel(mission)
@@ -410,8 +414,26 @@ class FlightSoftware:
             seq.armed = False
             seq.enter(FlightMode.SAFED, t, "safed after touchdown")
 
+    def task_guide_now(self) -> None:
+        """The guidance before the control, where it must be: in a cycle whose mode is not the one the last
+        output was made in (an ignition, an engine cut, an abort go out in the frame they are decided), and
+        always for a set-up that does not guide ahead. Otherwise the last cycle's `task_guide_ahead` made it."""
+        self._guided_now = not self.GUIDE_AHEAD or self._guided_mode != self.sequencer.mode
+        if self._guided_now:
+            self.task_guide()
+
+    def task_guide_ahead(self) -> None:
+        """The guidance after the answer, from this cycle's estimate, for the next cycle's control: an outer
+        loop a frame behind its inner one, as a slower rate group's output is. It ran 60-150 us a cycle on the
+        lockstep's critical path, the plant waiting; here the plant's step hides it. Once a cycle: not again
+        after `task_guide_now` ran it."""
+        if not self._guided_now:
+            self.task_guide()
+        self._guided_now = False
+
     def task_guide(self) -> None:
         nav, mode = self._nav, self.sequencer.mode
+        self._guided_mode = mode
         if nav is None or mode == FlightMode.STANDBY:
             self.out.guidance = None
             return

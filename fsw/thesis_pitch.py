@@ -223,6 +223,9 @@ class ThesisPitchSoftware(FlightSoftware):
     are the base class's; sequencing, guidance, control and command are the thesis set-up's."""
 
     ACTUATORS = "ideal_wrench"
+    # Its guidance is a lookup of the pitch profile, and `booster compare` scores the pitch against the setpoint
+    # of the same frame: no guidance ahead.
+    GUIDE_AHEAD = False
 
     def can_hover(self, nav: NavState) -> bool:
         """The ideal forces reach zero: the set-up brakes to a standstill and sinks onto the deck."""

@@ -1,5 +1,5 @@
 """The executive's two phases: the control tasks, then the actuator answer, then the background tasks (the
-impact prediction and the 10 Hz landing plan), whose results the next cycle reads."""
+guidance ahead, the impact prediction and the 10 Hz landing plan), whose results the next cycle reads."""
 
 from __future__ import annotations
 
@@ -59,11 +59,35 @@ def test_background_tasks_run_after_the_answer_and_at_their_divider() -> None:
                     executive._finish_frame(lockstep=True)
         frames.append(list(events))
         plant.advance(None)
-    # The plan's divider is 10: it runs in cycles 0 and 10, the prediction in every one.
-    assert frames[0] == [*CONTROL, "answer", "predict", "plan"]
-    assert frames[1] == [*CONTROL, "answer", "predict"]
+    # The plan's divider is 10: it runs in cycles 0 and 10, the prediction and the guidance ahead in every one.
+    assert frames[0] == [*CONTROL, "answer", "guide_ahead", "predict", "plan"]
+    assert frames[1] == [*CONTROL, "answer", "guide_ahead", "predict"]
     assert frames[10] == frames[0]
     stats = executive.stats
     assert stats.cycles == 11
     # The cycle's time is both phases; the answer's is the control phase's alone.
     assert all(a <= e for a, e in zip(stats.answer_s, stats.exec_s, strict=True))
+
+
+def test_the_guidance_runs_once_a_cycle_before_the_control_only_when_the_mode_is_new() -> None:
+    """`guide` (before the control) computes only in a cycle whose mode differs from the one the last output
+    was made in; otherwise `guide_ahead` (after the answer) made it for this cycle. Either way, once a cycle."""
+    mission = make_mission("terminal_descent")
+    fsw = build_flight_software(mission, ParamStore(dict(mission.fsw.parameters)))
+    calls: list[str] = []
+    fsw.task_guide = lambda: calls.append(fsw.sequencer.mode.name)  # type: ignore[method-assign]
+    fsw.task_guide_now()
+    fsw.task_guide_ahead()
+    assert calls == ["STANDBY"]  # the first cycle: no output yet, so before the control
+    calls.clear()
+    fsw._guided_mode = fsw.sequencer.mode  # as task_guide records it
+    for _ in range(3):
+        fsw.task_guide_now()
+        fsw.task_guide_ahead()
+    assert calls == ["STANDBY"] * 3  # ahead, once a cycle
+    calls.clear()
+    fsw.sequencer.enter(p.FlightMode.COAST, 1.0, "test")
+    fsw.task_guide_now()
+    assert calls == ["COAST"]  # the new mode's output before the control
+    fsw.task_guide_ahead()
+    assert calls == ["COAST"]  # and not twice
