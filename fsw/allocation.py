@@ -194,6 +194,16 @@ def _clipped_and_achieved(
     return u, achieved, finite
 
 
+def _warm_up(rows: np.ndarray, cols: np.ndarray) -> None:
+    """Load the kernels (compile them, on a first run) before the loop: left to the first cycle that allocates,
+    loading took 35-40 ms of it (a missed deadline in real time), compiling 1.7 s."""
+    zeros = np.zeros(N_U)
+    low, high = _bounds_kernel(zeros, zeros, np.ones(N_U, dtype=bool))
+    B = np.zeros((3, N_U))
+    _qp_terms(B, np.zeros(3), zeros, zeros, 0.0, rows, cols)
+    _clipped_and_achieved(zeros, low, high, B)
+
+
 def _request(moment_n_m: np.ndarray) -> tuple[np.ndarray, bool]:
     """A non-finite request is refused: zero moment asked, and flagged."""
     mx, my, mz = float(moment_n_m[0]), float(moment_n_m[1]), float(moment_n_m[2])
@@ -243,6 +253,7 @@ class QpAllocator:
         self._regularisation = reg  # the diagonal of P's regularisation
         self._fallback = PinvAllocator()
         self.failures = 0
+        _warm_up(self._rows, self._cols)
 
     def allocate(self, moment_n_m: np.ndarray, eff: Effectiveness, u_prev: np.ndarray, dt: float) -> AllocationResult:
         started = time.perf_counter()

@@ -232,6 +232,11 @@ class AttitudeController:
         self.gains = gains
         self._integral: tuple[float, float, float] = (0.0, 0.0, 0.0)
         self.rejected = 0
+        # The kernels loaded (compiled, on a first run) now, not in the first cycle that flies (in real time, a
+        # missed deadline: tens of milliseconds to load, seconds to compile).
+        self.update((1.0, 0.0, 0.0, 0.0), np.zeros(3), (1.0, 0.0, 0.0), (1.0, 1.0, 1.0), (1.0, 1.0, 1.0), 0.01)
+        pointing_error_b((1.0, 0.0, 0.0, 0.0), (1.0, 0.0, 0.0))
+        self.reset()
 
     def reset(self) -> None:
         self._integral = (0.0, 0.0, 0.0)
