@@ -128,6 +128,21 @@ def main() -> None:
                 "shared library varies with the kernel's page cache)"
             )
 
+            # Where a lockstep frame's wall time goes (the plant's link figures and the FSW's task table).
+            frames = sum(int(r.verdict["link"]["hil_frames"]) for r in runs)
+            wall = sum(float(r.verdict["link"]["wall_time_s"]) for r in runs)
+            waited = sum(float(r.verdict["link"]["answer_wait_s"]) for r in runs)
+            tasks: dict[str, float] = {}
+            for r in runs:
+                for name, t in r.loop["tasks"].items():
+                    tasks[name] = tasks.get(name, 0.0) + t["mean_ms"] * t["runs"] / frames
+            print(
+                f"per lockstep frame {1e3 * wall / frames:.3f} ms: the plant {1e3 * (wall - waited) / frames:.3f} ms "
+                f"(physics, sensors, encoding, truth log, start-up), waiting for the FSW's answer "
+                f"{1e3 * waited / frames:.3f} ms; the FSW's tasks (mean ms per frame; 'answer' phase: read_sensors "
+                "to command, the rest while the plant steps): " + ", ".join(f"{k} {v:.3f}" for k, v in tasks.items())
+            )
+
         if args.realtime_s <= 0.0:
             return  # no real-time run asked for
         print(f"\n== real time at 100 Hz beside the plant, {args.realtime_s:g} s of terminal_descent ==")

@@ -38,7 +38,10 @@ class ServerStats:
     malformed_datagrams: int = 0
     last_rejection: str = ""
     wall_time_s: float = 0.0
-    exchange_wall_s: list[float] = field(default_factory=list)  # lockstep: send to accepted answer
+    # Lockstep: the wall time from sending frames to their accepted answers, summed (the rest of wall_time_s is
+    # the plant's own: physics, sensors, encoding, the truth log, and waiting for the FSW's first datagram).
+    answer_wait_s: float = 0.0
+    exchange_wall_s: list[float] = field(default_factory=list)  # lockstep: each frame's, when recorded
 
 
 @dataclass(frozen=True, slots=True)
@@ -139,8 +142,10 @@ class HilServer:
         while True:
             remaining = self.timing.resend_s - (self.clock() - last_send)
             if self._receive(max(0.0, remaining), out.truth.time_usec):
+                waited = self.clock() - sent_at
+                self.stats.answer_wait_s += waited
                 if self.record_exchange:
-                    self.stats.exchange_wall_s.append(self.clock() - sent_at)
+                    self.stats.exchange_wall_s.append(waited)
                 return None
             if self._silent():
                 return (
