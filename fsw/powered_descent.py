@@ -146,6 +146,10 @@ class PoweredDescentQP:
         self.steps = steps
         self.weights = weights
         n = steps
+        # The kernel loaded (compiled, on a first run) now, not in the burn's first solve (in real time, a
+        # missed deadline).
+        zeros = np.zeros(n)
+        _within_limits_kernel(np.zeros((n, N_INPUT)), np.zeros(N_INPUT), zeros, zeros, zeros, zeros, zeros, _DIRECTIONS)
         self.n_x = N_STATE * (n + 1)
         self.n_u = N_INPUT * n
         self.n_z = self.n_x + self.n_u + n + N_END  # states, inputs, one glide slack per node 1..N, the end's
