@@ -136,7 +136,7 @@ def _sensor_packet() -> bytes:
         ("trailing garbage", lambda b: b + b"\x01\x02"),
         ("MAVLink 1 magic", lambda b: b"\xfe" + b[1:]),
         ("an unknown message id", lambda b: b[:7] + struct.pack("<HB", 0xFFFF, 0xFF) + b[10:]),
-        ("an empty datagram's neighbour: a lone byte", lambda b: b"\xfd"),
+        ("a lone magic byte", lambda b: b"\xfd"),
     ],
 )
 def test_damaged_datagrams_fall_back_to_pymavlink(name: str, damage: Any) -> None:
