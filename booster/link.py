@@ -24,6 +24,9 @@ from booster import framing
 
 MavMessage = Any  # pymavlink's generated message classes carry no type information
 MAX_DATAGRAM = 65_535
+# The UDP payload that fits one Ethernet frame (1500 - 20 IP - 8 UDP): a GCS across a LAN gets batched telemetry
+# unfragmented, and one lost datagram loses at most this much.
+ETHERNET_UDP_PAYLOAD_BYTES = 1472
 # In lockstep each process waits for the other about a millisecond a frame: polling the socket for up to this
 # long before blocking saves the scheduler's wake-up on each of the two hand-overs (6 -> 9x real time over UDP,
 # benchmarks/bench_fsw.py). It yields between polls, so a third busy process is not starved (with a CPU-bound
@@ -170,6 +173,26 @@ class MavEndpoint:
     def send_bytes(self, data: bytes) -> None:
         self.transport.send(data)
         self.counters.messages_out += 1
+
+    def send_batch(self, messages: list[MavMessage], max_datagram_bytes: int = ETHERNET_UDP_PAYLOAD_BYTES) -> int:
+        """Send `messages` in order, as few datagrams of whole packets as fit `max_datagram_bytes`; returns how
+        many datagrams. One system call per datagram, not per message (a telemetry burst is 20-40 messages)."""
+        datagrams = 0
+        pending: list[bytes] = []
+        size = 0
+        for message in messages:
+            packet = self.pack(message)
+            if pending and size + len(packet) > max_datagram_bytes:
+                self.transport.send(b"".join(pending))
+                datagrams += 1
+                pending, size = [], 0
+            pending.append(packet)
+            size += len(packet)
+        if pending:
+            self.transport.send(b"".join(pending))
+            datagrams += 1
+        self.counters.messages_out += len(messages)
+        return datagrams
 
     def _parse(self, data: bytes) -> list[MavMessage]:
         fast = framing.decode_datagram(data)

@@ -277,6 +277,7 @@ class GroundLink:
         self._after_ack: list[MavMessage] = []  # what a command asked for goes out after its COMMAND_ACK
 
         self._streams = {name: _Stream(_interval(rate), _interval(rate)) for name, rate in p.TELEMETRY_RATES_HZ.items()}
+        self._next_due_s = -math.inf  # the earliest stream's due time; -inf: walk the streams at the next service
         self._stream_by_id = {message_id: name for name, message_id in TELEMETRY.items()}
         self._builders: dict[str, Callable[[Telemetry], list[MavMessage]]] = {
             "HEARTBEAT": lambda t: [self._heartbeat(t)],
@@ -402,16 +403,24 @@ class GroundLink:
         handler(message)
 
     def _send_due(self, now_s: float) -> None:
+        if now_s + _DUE_TOLERANCE_S < self._next_due_s:
+            return  # most cycles: nothing due, and no walk over the streams
+        burst: list[MavMessage] = []
+        next_due_s = math.inf
         for name, stream in self._streams.items():
             if stream.interval_s is None:
                 continue
-            if stream.next_due_s is not None and now_s + _DUE_TOLERANCE_S < stream.next_due_s:
-                continue
-            for message in self._builders[name](self._snapshot()):
-                self._send(message)
-            # Keep the cadence (no drift from the call period), but never try to catch up on a gap.
-            due = (now_s if stream.next_due_s is None else stream.next_due_s) + stream.interval_s
-            stream.next_due_s = due if due > now_s + _DUE_TOLERANCE_S else now_s + stream.interval_s
+            if stream.next_due_s is None or now_s + _DUE_TOLERANCE_S >= stream.next_due_s:
+                burst.extend(self._builders[name](self._snapshot()))
+                # Keep the cadence (no drift from the call period), but never try to catch up on a gap.
+                due = (now_s if stream.next_due_s is None else stream.next_due_s) + stream.interval_s
+                stream.next_due_s = due if due > now_s + _DUE_TOLERANCE_S else now_s + stream.interval_s
+            next_due_s = min(next_due_s, stream.next_due_s)
+        self._next_due_s = next_due_s
+        if burst:
+            # One cycle's streams share datagrams (MAVLink over UDP allows whole packets back to back).
+            self._endpoint.send_batch(burst)
+            self.stats.messages_sent += len(burst)
 
     # --- telemetry builders -----------------------------------------------------------------------------------
     def _heartbeat(self, t: Telemetry) -> MavMessage:
@@ -648,6 +657,7 @@ class GroundLink:
         else:
             return CommandResult(mavlink.MAV_RESULT_DENIED, f"interval {interval_us:g} us")
         stream.next_due_s = None  # the new rate starts now, not after the old interval
+        self._next_due_s = -math.inf
         return CommandResult(mavlink.MAV_RESULT_ACCEPTED)
 
     def _cmd_request_message(self, c: _Command) -> CommandResult:

@@ -13,7 +13,7 @@ from typing import Any
 import pytest
 
 from booster import protocol as p
-from booster.link import MavEndpoint, MavMessage, MemoryTransport, mavlink
+from booster.link import ETHERNET_UDP_PAYLOAD_BYTES, MavEndpoint, MavMessage, MemoryTransport, mavlink
 from booster.protocol import FlightMode
 from fsw.ground_link import CommandResult, GroundLink, Telemetry
 from fsw.params import PARAMS, ParamStore
@@ -244,6 +244,36 @@ def test_default_rates_over_one_second() -> None:
     assert set(per_name) == {name for name, _ in rig.telemetry.named_values}
     for name, count in per_name.items():
         assert abs(count - p.TELEMETRY_RATES_HZ["NAMED_VALUE_FLOAT"]) <= 1, name
+
+
+def test_a_cycles_telemetry_shares_datagrams_within_an_ethernet_frame() -> None:
+    """Every stream is due at the first service: one burst of packets, back to back in as few datagrams as fit
+    1472 bytes (no IP fragmentation on a LAN), each one whole for pymavlink's own byte parser, in order."""
+    rig = Rig()
+    names = [f"value_{i:02d}" for i in range(60)]  # enough named values to need several datagrams
+    rig.telemetry = snapshot(named_values=tuple((name, float(i)) for i, name in enumerate(names)))
+    rig.link.service(0.0, rig.telemetry)
+    datagrams = []
+    while (data := rig.gcs_transport.recv(0.0)) is not None:
+        datagrams.append(data)
+    parser = mavlink.MAVLink(None)
+    parsed = []
+    for data in datagrams:
+        assert len(data) <= ETHERNET_UDP_PAYLOAD_BYTES
+        batch = parser.parse_buffer(data) or []
+        assert parser.buf_len() == 0, "a datagram ended inside a packet"
+        parsed.extend(batch)
+    assert all(m.get_type() != "BAD_DATA" for m in parsed)
+    # Greedy filling: each datagram but the last was too full for the next packet.
+    longest = max(len(m.get_msgbuf()) for m in parsed)
+    for data in datagrams[:-1]:
+        assert len(data) > ETHERNET_UDP_PAYLOAD_BYTES - longest
+    assert len(datagrams) >= 2
+    assert len(parsed) == rig.link.stats.messages_sent == len(p.TELEMETRY_RATES_HZ) - 1 + len(names)
+    assert [m.name for m in of(parsed, "NAMED_VALUE_FLOAT")] == names
+    # The next cycle has nothing due: nothing is sent.
+    rig.link.service(0.001, rig.telemetry)
+    assert rig.gcs_transport.recv(0.0) is None
 
 
 def test_set_message_interval_changes_disables_and_restores() -> None:
