@@ -224,9 +224,14 @@ class NavLog:
         self._truth_at: dict[int, int] = {}  # HIL truth closes its frame after the cycle: joined on write
 
     def append(self, fsw: FlightSoftware, time_usec: int, exec_s: float) -> None:
-        ekf = fsw.ekf
-        sig = np.sqrt(np.maximum(np.diag(ekf.P)[:9], 0.0))
-        self._rows.extend((time_usec, fsw.t_s, int(fsw.sequencer.mode), *ekf.p, *ekf.v, *ekf.q, *sig, exec_s * 1e3))
+        # Every cycle, so no numpy on 3-vectors here: the variances go in, their roots come out in `write`.
+        ekf, rows = fsw.ekf, self._rows
+        rows.extend((time_usec, fsw.t_s, int(fsw.sequencer.mode)))
+        rows.extend(ekf.p.tolist())
+        rows.extend(ekf.v.tolist())
+        rows.extend(ekf.q)
+        rows.extend(ekf.P.diagonal()[:9].tolist())
+        rows.append(exec_s * 1e3)
 
     def add_truth(self, truth: TruthSample) -> None:
         self._truth_at[truth.time_usec] = len(self._truth) // self.TRUTH
@@ -241,7 +246,8 @@ class NavLog:
                 row = self._rows[start : start + self.ROW]
                 at = self._truth_at.get(int(row[0]))
                 truth = missing if at is None else tuple(self._truth[at * self.TRUTH : (at + 1) * self.TRUTH])
-                head = (int(row[0]), f"{row[1]:.9g}", int(row[2]), *(f"{v:.9g}" for v in row[3:-1]))
+                sig = (math.sqrt(max(variance, 0.0)) for variance in row[13:22])
+                head = (int(row[0]), f"{row[1]:.9g}", int(row[2]), *(f"{v:.9g}" for v in (*row[3:13], *sig)))
                 writer.writerow((*head, *(f"{v:.9g}" for v in truth), f"{row[-1]:.9g}"))
 
 

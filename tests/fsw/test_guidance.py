@@ -13,6 +13,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from booster.frames import quat_from_euler_rad
+from fsw import guidance
 from fsw.guidance import (
     IMPACT_SLICE_STEPS,
     STEER_MAX_STEPS,
@@ -284,3 +285,15 @@ def test_the_leans_own_push_is_the_plants_slope_into_the_wind(fall_m_s: float, w
     mine = float(g.wind_push_slope_m_s2(np.array([alt_m]), np.array([fall_m_s]), np.array([30_000.0]))[0])
     # 1e-6 relative: the central difference's error over 1e-5 rad; the two models are otherwise the same.
     assert mine == pytest.approx(slope, rel=1e-6, abs=1e-9)
+
+
+@given(
+    st.lists(st.floats(allow_nan=True, allow_infinity=True, width=64), min_size=2, max_size=3),
+)
+def test_the_guidance_norm_is_numpys_to_the_bit(values: list[float]) -> None:
+    """`_norm` stands in for np.linalg.norm in the cycle: the same double for every vector, overflow included."""
+    v = np.array(values)
+    with np.errstate(all="ignore"):
+        expected = float(np.linalg.norm(v))
+    got = guidance._norm(v)
+    assert got == expected or (math.isnan(got) and math.isnan(expected))
