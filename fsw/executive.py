@@ -9,8 +9,9 @@ a GPS frame's update (180 us) are off the lockstep's critical path.
 Lockstep: one cycle per HIL_SENSOR frame, answered with HIL_ACTUATOR_CONTROLS for that frame; a frame the
 plant resends (our answer was lost) gets the same answer again, not a second cycle. Until separation the
 frames are answered at most at the wall-clock rate, so a vehicle waiting on the pad for its operator does not
-spin the CPU or flood the ground station. Real time: the loop keeps its own period on the monotonic clock,
-sleeping to absolute deadlines, and uses the newest sensor data.
+spin the CPU or flood the ground station (an unattended run, SEQ_AUTOSTART_S, has no operator to wait for).
+Real time: the loop keeps its own period on the monotonic clock, sleeping to absolute deadlines, and uses the
+newest sensor data.
 """
 
 from __future__ import annotations
@@ -507,8 +508,10 @@ class Executive:
             if messages:
                 last_plant = self.clock()
             if due:
-                if self.pace_standby and not self.fsw.separated:
-                    # On the pad: no faster than the wall clock.
+                if self.pace_standby and not self.fsw.separated and self.fsw.params["SEQ_AUTOSTART_S"] <= 0.0:
+                    # On the pad, waiting for an operator: no faster than the wall clock. An unattended run (it
+                    # starts itself at SEQ_AUTOSTART_S of plant time) waits for no one: its second or so of pad
+                    # time was a tenth of a 20x flight's wall time.
                     wait = next_pace - self.clock()
                     if wait > 0.0:
                         self.sleep(wait)

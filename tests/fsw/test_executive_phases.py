@@ -6,12 +6,14 @@ from __future__ import annotations
 
 from dataclasses import replace
 
+import pytest
+
 from booster import protocol as p
 from booster.link import MavEndpoint, MemoryTransport
 from fsw.executive import Executive, ExecutiveTiming, Task
 from fsw.params import ParamStore
 from fsw.thesis_pitch import build_flight_software
-from plant.hil_codec import HilEncoder
+from plant.hil_codec import HilEncoder, statustext
 from plant.simulation import Plant
 from tests.conftest import make_mission
 
@@ -93,3 +95,45 @@ def test_the_guidance_runs_once_a_cycle_before_the_control_only_when_the_mode_is
     assert calls == ["COAST"]  # the new mode's output before the control
     fsw.task_guide_ahead()
     assert calls == ["COAST"]  # and not twice
+
+
+@pytest.mark.parametrize(("autostart_s", "paced"), [(0.0, True), (5.0, False)])
+def test_the_pad_is_paced_to_the_wall_clock_only_while_an_operator_is_awaited(autostart_s: float, paced: bool) -> None:
+    """Before separation a lockstep FSW answers no faster than the wall clock when it waits for a GCS (autostart
+    0); an unattended run (SEQ_AUTOSTART_S, here later than these frames) has no one to wait for."""
+    mission = make_mission("terminal_descent")
+    plant = Plant(mission, 1)
+    encoder = HilEncoder(mission.sensors.reference, mission.environment.earth_radius_m)
+    plant_side, fsw_side = MemoryTransport.pair()
+    _, fsw_gcs = MemoryTransport.pair()
+    now = [0.0]
+    slept: list[float] = []
+
+    def sleep(seconds: float) -> None:
+        slept.append(seconds)
+        now[0] += seconds
+
+    params = ParamStore({**mission.fsw.parameters, "SEQ_AUTOSTART_S": autostart_s})
+    executive = Executive(
+        build_flight_software(mission, params),
+        MavEndpoint(fsw_side, p.SYSID_VEHICLE, p.COMPID_AUTOPILOT),
+        MavEndpoint(fsw_gcs, p.SYSID_VEHICLE, p.COMPID_AUTOPILOT),
+        timing=ExecutiveTiming(linger_s=0.0),
+        clock=lambda: now[0],
+        sleep=sleep,
+    )
+    plant_ep = MavEndpoint(plant_side, p.SYSID_PLANT, p.COMPID_PLANT)
+    frames = 20
+    for _ in range(frames):
+        for message in encoder.frame_messages(plant.observe()):
+            plant_ep.send(message)
+        plant.advance(None)
+    plant_ep.send(statustext(f"{p.PLANT_END_PREFIX} timeout"))
+    executive.run()
+    assert executive.stats.cycles == frames
+    assert not executive.fsw.separated
+    if paced:
+        # Every frame after the first waits out its period: 19 of 10 ms on the fake clock.
+        assert sum(slept) == pytest.approx((frames - 1) * executive.fsw.frame_dt_s, rel=1e-9)
+    else:
+        assert slept == []
