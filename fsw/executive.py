@@ -16,7 +16,6 @@ newest sensor data.
 
 from __future__ import annotations
 
-import csv
 import json
 import logging
 import math
@@ -24,13 +23,14 @@ import resource
 import sys
 import time
 from array import array
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from booster import protocol as p
+from booster.csv_rows import NumericCsv
 from booster.frames import geodetic_to_ned, ned_to_geodetic
 from booster.heap import freeze_startup_heap
 from booster.link import LOCKSTEP_SPIN_S, MavEndpoint, MavMessage, UdpTransport, mavlink
@@ -239,17 +239,17 @@ class NavLog:
         self._truth.extend((*truth.pos_ned_m, *truth.q_wxyz))
 
     def write(self, path: Path) -> None:
+        table = NumericCsv(self.COLUMNS, precision=9)
+        table.write(path, map(table.line, self._table()))
+
+    def _table(self) -> Iterator[tuple[float | int, ...]]:
         missing = (math.nan,) * self.TRUTH
-        with path.open("w", newline="", encoding="utf-8") as handle:
-            writer = csv.writer(handle)
-            writer.writerow(self.COLUMNS)
-            for start in range(0, len(self._rows), self.ROW):
-                row = self._rows[start : start + self.ROW]
-                at = self._truth_at.get(int(row[0]))
-                truth = missing if at is None else tuple(self._truth[at * self.TRUTH : (at + 1) * self.TRUTH])
-                sig = (math.sqrt(max(variance, 0.0)) for variance in row[13:22])
-                head = (int(row[0]), f"{row[1]:.9g}", int(row[2]), *(f"{v:.9g}" for v in (*row[3:13], *sig)))
-                writer.writerow((*head, *(f"{v:.9g}" for v in truth), f"{row[-1]:.9g}"))
+        for start in range(0, len(self._rows), self.ROW):
+            row = self._rows[start : start + self.ROW]
+            at = self._truth_at.get(int(row[0]))
+            truth = missing if at is None else tuple(self._truth[at * self.TRUTH : (at + 1) * self.TRUTH])
+            sig = (math.sqrt(max(variance, 0.0)) for variance in row[13:22])
+            yield (int(row[0]), row[1], int(row[2]), *row[3:13], *sig, *truth, row[-1])
 
 
 @dataclass(frozen=True, slots=True)

@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import csv
 import json
 import math
 from pathlib import Path
 
+from booster.csv_rows import NumericCsv
 from booster.frames import euler_rad_from_quat
 from plant import dynamics as dx
 from plant.simulation import TruthSample
@@ -107,23 +107,26 @@ def truth_row(sample: TruthSample) -> tuple[float, ...]:
     )
 
 
+_CSV = NumericCsv(COLUMNS, precision=10)
+
+
 class TruthLog:
     """Collects rows in memory (a 600 s flight at 100 Hz is 60k rows) and writes them once."""
 
     def __init__(self) -> None:
         self.rows: list[tuple[float, ...]] = []
+        self._lines: list[str] = []  # the rows' CSV lines
 
     def append(self, sample: TruthSample) -> None:
         if sample.actuators.separated:
-            self.rows.append(truth_row(sample))
+            row = truth_row(sample)
+            self.rows.append(row)
+            # Formatted now: the lockstep plant appends while it waits for the FSW's answer, where the
+            # formatting costs nothing, instead of half a second at the end of the run.
+            self._lines.append(_CSV.line(row))
 
     def write(self, path: Path) -> None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        with path.open("w", newline="", encoding="utf-8") as handle:
-            writer = csv.writer(handle)
-            writer.writerow(COLUMNS)
-            for row in self.rows:
-                writer.writerow(f"{v:.10g}" if isinstance(v, float) else v for v in row)
+        _CSV.write(path, self._lines)
 
 
 def write_touchdown(

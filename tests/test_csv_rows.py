@@ -1,0 +1,49 @@
+"""booster.csv_rows writes the bytes csv.writer writes, one %-format per row instead of a call per value."""
+
+from __future__ import annotations
+
+import csv
+import io
+from pathlib import Path
+
+import numpy as np
+from hypothesis import given
+from hypothesis import strategies as st
+
+from booster.csv_rows import NumericCsv
+
+CELL = st.one_of(
+    st.floats(width=64),  # NaN, infinities, signed zeros, subnormals included
+    st.floats(width=64).map(np.float64),  # the plant's state values are numpy scalars
+    st.integers(min_value=-(2**63), max_value=2**64),
+    st.booleans(),
+    st.none(),  # csv.writer writes it empty
+    st.text(alphabet=st.sampled_from('ab,"\n 1.'), max_size=5),  # may need quoting
+)
+
+
+def _csv_writer_bytes(columns: list[str], rows: list[list[object]], precision: int) -> str:
+    buffer = io.StringIO(newline="")
+    writer = csv.writer(buffer)
+    writer.writerow(columns)
+    for row in rows:
+        writer.writerow(format(v, f".{precision}g") if isinstance(v, float) else v for v in row)
+    return buffer.getvalue()
+
+
+@given(st.lists(st.lists(CELL, min_size=0, max_size=6), max_size=8), st.sampled_from([9, 10]))
+def test_lines_are_csv_writers_to_the_byte(rows: list[list[object]], precision: int) -> None:
+    table = NumericCsv(["a", "b"], precision)
+    buffer = io.StringIO(newline="")
+    csv.writer(buffer).writerow(table.columns)
+    for row in rows:
+        buffer.write(table.line(row))
+    assert buffer.getvalue() == _csv_writer_bytes(["a", "b"], rows, precision)
+
+
+def test_a_file_holds_the_header_and_the_lines(tmp_path: Path) -> None:
+    table = NumericCsv(["t_s", "n"], 10)
+    rows = [(0.1, 1), (1.0 / 3.0, 2), (float("nan"), -3)]
+    path = tmp_path / "deep" / "t.csv"
+    table.write(path, (table.line(r) for r in rows))
+    assert path.read_bytes() == b"t_s,n\r\n0.1,1\r\n0.3333333333,2\r\nnan,-3\r\n"
