@@ -1,11 +1,10 @@
 """`booster fsw`: the fixed-rate executive. The only FSW module with sockets and clocks.
 
 One cycle per frame, its tasks in data-flow order from one table (task, divider, budget, phase), every cycle
-timed. The control phase ends with the actuator answer; the background phase (the frame's GPS, altitude and
-magnetometer updates, the guidance for the next cycle, the impact prediction and the 10 Hz landing plan, whose
-results the next cycle reads) runs after it, while the plant steps, as a slower rate group does beside the
-fast one: a landing-plan solve (about 1.5 ms) then delays no answer, and the guidance (60-150 us a cycle) and
-a GPS frame's update (180 us) are off the lockstep's critical path.
+timed. The control phase ends with the actuator answer; the background phase (the guidance for the next
+cycle, the impact prediction and the 10 Hz landing plan, whose results the next cycle reads) runs after it,
+while the plant steps, as a slower rate group does beside the fast one: a landing-plan solve (about 1.5 ms)
+then delays no answer, and the guidance (60-150 us a cycle) is off the lockstep's critical path.
 Lockstep: one cycle per HIL_SENSOR frame, answered with HIL_ACTUATOR_CONTROLS for that frame; a frame the
 plant resends (our answer was lost) gets the same answer again, not a second cycle. Until separation the
 frames are answered at most at the wall-clock rate, so a vehicle waiting on the pad for its operator does not
@@ -44,10 +43,6 @@ from fsw.thesis_pitch import build_flight_software
 
 log = logging.getLogger("booster.fsw")
 SPIN_S = 0.0015  # the end of each real-time period is waited for by spinning, not sleeping
-# Load spread over the ten cycles of a GPS period: the fixes' update and the telemetry burst (200-300 us each)
-# outlasted the plant's step together. (The landing plan stays in the fixes' cycle: at 1-3 ms a solve, the step
-# it could hide beside is a tenth of it, and moving it moved the MPC's marginal touchdowns, seeds 10 and 11.)
-TELEMETRY_OFFSET_CYCLES = 3
 
 
 @dataclass(frozen=True, slots=True)
@@ -277,8 +272,7 @@ class Executive:
         self.plant = plant
         self.ground_endpoint = ground
         self.commands = Commands(fsw)
-        # The telemetry bursts three cycles after the 10 Hz GPS frames: both fill the cycle they are in.
-        self.ground = GroundLink(ground, fsw.params, self.commands, TELEMETRY_OFFSET_CYCLES * fsw.frame_dt_s)
+        self.ground = GroundLink(ground, fsw.params, self.commands)
         self.realtime = realtime
         self.speed = speed
         self.timing = timing
@@ -303,7 +297,6 @@ class Executive:
             Task("guide", 1, 0.2, fsw.task_guide_now),
             Task("control_allocate", 1, 0.8, fsw.task_control_and_allocate),
             Task("command", 1, 0.1, fsw.task_command),
-            Task("fuse", 1, 0.4, fsw.task_fuse, background=True),
             Task("guide_ahead", 1, 0.2, fsw.task_guide_ahead, background=True),
             Task("predict", 1, 1.0, fsw.task_predict, background=True),
             Task("plan", 10, 5.0, fsw.task_plan, background=True),

@@ -84,9 +84,6 @@ class FlightSoftware:
     ACTUATORS = "full"  # the actuator model this class flies (fsw.thesis_pitch: ideal_wrench)
     # Guidance for the next cycle, after the answer (`task_guide_ahead`), except in a cycle whose mode is new.
     GUIDE_AHEAD = True
-    # The frame's GPS, altitude and magnetometer updates after the answer (`task_fuse`): the control flies the
-    # estimate propagated on this frame's IMU sample, and the next frame's starts from the corrected one.
-    FUSE_AHEAD = True
 
     def __init__(self, mission: Mission, params: ParamStore) -> None:
         if mission.vehicle.actuators != self.ACTUATORS:
@@ -107,8 +104,6 @@ class FlightSoftware:
         self._predict_due_frame = 0
         self._guided_mode: FlightMode | None = None  # the mode the guidance output was made in
         self._guided_now = False  # this cycle's guidance already ran before the control
-        # This frame's GPS fixes, altitude readings and magnetometer sample (when due), for `task_fuse`.
-        self._to_fuse: tuple[list[GpsReading], list[tuple[str, AltitudeReading]], Vec3 | None] | None = None
         self.mpc_solve_times_s: list[float] = []
         self._mpc_ok = False
         self.model = VehicleModel(mission)
@@ -286,40 +281,16 @@ class FlightSoftware:
                 self.plane_heading_rad = math.atan2(ve, vn) if math.hypot(vn, ve) > 1.0 else 0.0
         elif self.ekf.initialised:
             self.ekf.propagate(imu, self.frame_dt_s)
-            mag = imu.mag_b_gauss if self._cycles % 10 == 0 else None
-            if self.FUSE_AHEAD:
-                self._to_fuse = (gps, alts, mag)
-            else:
-                self._fuse(gps, alts, mag)
+            for fix in gps:
+                self.ekf.update_gps(fix)
+            for kind, reading in alts:
+                if kind == "baro":
+                    self.ekf.update_baro(reading)
+                else:
+                    self.ekf.update_radar(reading)
+            if self._cycles % 10 == 0:
+                self.ekf.update_mag(imu.mag_b_gauss)
         self._integrate_mass()
-        self._update_nav()
-        self._cycles += 1
-
-    def task_fuse(self) -> None:
-        """The measurement updates `task_estimate` left for after the answer: a GPS frame's took 180 of its
-        220 us on the lockstep's critical path. The fixes' own latency (100 ms for GPS) is what the estimate
-        has to bridge in any case; this adds the frame it waits here."""
-        if self._to_fuse is None:
-            return
-        gps, alts, mag = self._to_fuse
-        self._to_fuse = None
-        if self._fuse(gps, alts, mag):
-            self._update_nav()
-
-    def _fuse(self, gps: list[GpsReading], alts: list[tuple[str, AltitudeReading]], mag: Vec3 | None) -> bool:
-        """The updates, GPS first; True when any was offered (a rejected one moves its statistics only)."""
-        for fix in gps:
-            self.ekf.update_gps(fix)
-        for kind, reading in alts:
-            if kind == "baro":
-                self.ekf.update_baro(reading)
-            else:
-                self.ekf.update_radar(reading)
-        if mag is not None:
-            self.ekf.update_mag(mag)
-        return bool(gps or alts or mag is not None)
-
-    def _update_nav(self) -> None:
         if self.ekf.initialised:
             self._nav = NavState(
                 t_s=self.t_s,
@@ -331,6 +302,7 @@ class FlightSoftware:
                 x_cm_m=self.model.x_cm_m(self.mass_kg),
                 specific_force_ned_m_s2=np.array(rotation_matrix(self.ekf.q)) @ self.ekf.specific_force_b,
             )
+        self._cycles += 1
 
     def _gyro_calibration(self) -> tuple[Vec3, float | None]:
         """The gyro bias from the attached samples and its sigma (the white noise over their number); none

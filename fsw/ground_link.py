@@ -256,13 +256,8 @@ def _enum_name(enum: str, value: int) -> str:
 class GroundLink:
     """The vehicle's MAVLink ground link; call `service` once per FSW cycle."""
 
-    def __init__(
-        self, endpoint: MavEndpoint, params: ParamStore, commands: VehicleCommands, stream_phase_s: float = 0.0
-    ) -> None:
-        """`stream_phase_s`: each stream is due at stream_phase_s + n x its interval (the executive keeps the
-        bursts off the cycle its GPS updates fill); a stream just switched on goes out at once."""
+    def __init__(self, endpoint: MavEndpoint, params: ParamStore, commands: VehicleCommands) -> None:
         self._endpoint = endpoint
-        self._stream_phase_s = stream_phase_s
         self._params = params
         self._commands = commands
         # Our own identity is the endpoint's: messages for another system or component are not ours.
@@ -417,9 +412,9 @@ class GroundLink:
                 continue
             if stream.next_due_s is None or now_s + _DUE_TOLERANCE_S >= stream.next_due_s:
                 burst.extend(self._builders[name](self._snapshot()))
-                # The next slot of the stream's grid: no drift from the call period, no catching up on a gap.
-                slots = math.floor((now_s + _DUE_TOLERANCE_S - self._stream_phase_s) / stream.interval_s) + 1
-                stream.next_due_s = self._stream_phase_s + slots * stream.interval_s
+                # Keep the cadence (no drift from the call period), but never try to catch up on a gap.
+                due = (now_s if stream.next_due_s is None else stream.next_due_s) + stream.interval_s
+                stream.next_due_s = due if due > now_s + _DUE_TOLERANCE_S else now_s + stream.interval_s
             next_due_s = min(next_due_s, stream.next_due_s)
         self._next_due_s = next_due_s
         if burst:

@@ -226,7 +226,6 @@ class ThesisPitchSoftware(FlightSoftware):
     # Its guidance is a lookup of the pitch profile, and `booster compare` scores the pitch against the setpoint
     # of the same frame: no guidance ahead.
     GUIDE_AHEAD = False
-    FUSE_AHEAD = False  # the thesis comparison's flights stay as they were
 
     def can_hover(self, nav: NavState) -> bool:
         """The ideal forces reach zero: the set-up brakes to a standstill and sinks onto the deck."""

@@ -1,6 +1,5 @@
 """The executive's two phases: the control tasks, then the actuator answer, then the background tasks (the
-frame's measurement updates, the guidance ahead, the impact prediction and the 10 Hz landing plan), whose
-results the next cycle reads."""
+guidance ahead, the impact prediction and the 10 Hz landing plan), whose results the next cycle reads."""
 
 from __future__ import annotations
 
@@ -62,11 +61,10 @@ def test_background_tasks_run_after_the_answer_and_at_their_divider() -> None:
                     executive._finish_frame(lockstep=True)
         frames.append(list(events))
         plant.advance(None)
-    # The plan's divider is 10: it runs in cycles 0 and 10; the measurement updates, the prediction and the
-    # guidance ahead in every one.
-    every = [*CONTROL, "answer", "fuse", "guide_ahead", "predict"]
-    assert frames[0] == frames[10] == [*every, "plan"]
-    assert all(frames[k] == every for k in range(1, 10))
+    # The plan's divider is 10: it runs in cycles 0 and 10, the prediction and the guidance ahead in every one.
+    assert frames[0] == [*CONTROL, "answer", "guide_ahead", "predict", "plan"]
+    assert frames[1] == [*CONTROL, "answer", "guide_ahead", "predict"]
+    assert frames[10] == frames[0]
     stats = executive.stats
     assert stats.cycles == 11
     # The cycle's time is both phases; the answer's is the control phase's alone.

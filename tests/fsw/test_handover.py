@@ -3,7 +3,6 @@ every GPS fix measures the same state and the EKF starts from their mean, its si
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
@@ -94,56 +93,3 @@ def test_arming_waits_for_the_handover_to_settle() -> None:
             assert fsw.arm(True, False).result == mavlink.MAV_RESULT_TEMPORARILY_REJECTED
     assert ready == [False] * 8 + [True, True]
     assert fsw.arm(True, False).result == mavlink.MAV_RESULT_ACCEPTED
-
-
-class _FuseInline(FlightSoftware):
-    FUSE_AHEAD = False
-
-
-def _released(cls: type[FlightSoftware]) -> FlightSoftware:
-    """A stage just separated from the handover of ten fixes, as the loop leaves it."""
-    fsw = cls(make_mission("f9_downrange"), ParamStore())
-    for k in range(10):
-        fsw.on_gps(_fix(0.01 * k, (0.0, 0.0, -80_000.0), (1880.0, 0.0, -500.0)))
-        fsw.on_imu(dataclasses.replace(IMU, t_s=0.01 * k), None)
-        fsw.task_estimate()
-        fsw.task_fuse()
-    assert fsw.arm(True, False).result == mavlink.MAV_RESULT_ACCEPTED
-    assert fsw.mission_start().result == mavlink.MAV_RESULT_ACCEPTED
-    fsw.task_command()
-    assert fsw.released
-    return fsw
-
-
-def test_a_frames_fixes_are_fused_after_the_answer_to_the_same_bits() -> None:
-    """FUSE_AHEAD: the control phase's estimate is propagated on the frame's IMU sample only; `task_fuse` then
-    gives exactly the estimate the inline order (fuse before the control) gives, covariance included."""
-    ahead, inline = _released(FlightSoftware), _released(_FuseInline)
-    imu = ImuReading(0.1, (0.0, 0.0, -9.7), (0.0, 1e-3, 0.0), (0.2, 0.0, 0.4))
-    for fsw in (ahead, inline):
-        fsw.on_imu(imu, None)
-        fsw.task_estimate()
-        fsw.task_fuse()  # the magnetometer's frame (one in ten)
-    p, v = ahead.ekf.p, ahead.ekf.v
-    fix = _fix(0.1, (p[0] + 2.0, p[1] - 1.5, p[2] + 3.0), (v[0] + 0.1, v[1], v[2] - 0.05))  # in the gate
-    for fsw in (ahead, inline):
-        fsw.on_gps(fix)
-        fsw.on_imu(dataclasses.replace(imu, t_s=0.11), None)
-        fsw.task_estimate()
-    assert inline.ekf.stats.accepted["gps"] == ahead.ekf.stats.accepted["gps"] + 1
-    nav = ahead.nav
-    assert nav is not None and inline.nav is not None
-    # Before the fusion: the propagated estimate, a correction short of the inline one.
-    assert np.linalg.norm(inline.nav.pos_ned_m - nav.pos_ned_m) > 0.2
-    ahead.task_fuse()
-    assert ahead.nav is not nav and ahead.nav is not None
-    for a, b in ((ahead.ekf.p, inline.ekf.p), (ahead.ekf.v, inline.ekf.v), (ahead.ekf.P, inline.ekf.P)):
-        np.testing.assert_array_equal(a, b)
-    assert ahead.ekf.q == inline.ekf.q
-    assert ahead.ekf.stats.accepted == inline.ekf.stats.accepted
-    assert ahead.ekf.stats.rejected == inline.ekf.stats.rejected
-    stats = ahead.ekf.stats
-    assert stats.accepted["gps"] == 1 and stats.accepted["mag"] + stats.rejected["mag"] == 1  # both offered
-    np.testing.assert_array_equal(ahead.nav.pos_ned_m, inline.nav.pos_ned_m)
-    ahead.task_fuse()  # nothing left: a second call changes nothing
-    np.testing.assert_array_equal(ahead.ekf.p, inline.ekf.p)
