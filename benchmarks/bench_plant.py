@@ -301,7 +301,7 @@ class TimedEndpoint(MavEndpoint):
 
 class TimedTruthLog(TruthLog):
     def __init__(self, tally: Tally) -> None:
-        super().__init__()
+        super().__init__(eager=True)  # as the server's
         self.tally = tally
 
     def append(self, sample: TruthSample) -> None:

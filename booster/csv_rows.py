@@ -34,11 +34,11 @@ class NumericCsv:
     def line(self, row: Sequence[object]) -> str:
         """One row as its CSV line, terminator included."""
         kinds = tuple(_kind(value) for value in row)
-        line = self._formats.get(kinds, "")
-        if line == "":
+        if kinds not in self._formats:
             usable = None not in kinds
             line = ",".join(self._float_format if k == "f" else "%s" for k in kinds) + _LINE_END if usable else None
             self._formats[kinds] = line
+        line = self._formats[kinds]
         if line is not None:
             return line % tuple(row)
         buffer = io.StringIO()

@@ -78,7 +78,7 @@ class HilServer:
         self.clock = clock
         self.record_exchange = record_exchange
         self.stats = ServerStats()
-        self.truth = TruthLog()
+        self.truth = TruthLog(eager=True)
         mission = plant.mission
         self._encoder = HilEncoder(mission.sensors.reference, mission.environment.earth_radius_m)
         self._command: ActuatorCommand | None = None

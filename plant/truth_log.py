@@ -111,22 +111,26 @@ _CSV = NumericCsv(COLUMNS, precision=10)
 
 
 class TruthLog:
-    """Collects rows in memory (a 600 s flight at 100 Hz is 60k rows) and writes them once."""
+    """Collects the rows in memory (a 600 s flight at 100 Hz is 60k rows) and writes them once. `eager`: each row
+    is formatted as it comes, for the HIL server, which appends while it waits for the FSW's answer, where the
+    formatting costs nothing (at the end it took half a second of the run); otherwise at `write`, for runs that
+    may never write (in process)."""
 
-    def __init__(self) -> None:
-        self.rows: list[tuple[float, ...]] = []
-        self._lines: list[str] = []  # the rows' CSV lines
+    def __init__(self, eager: bool = False) -> None:
+        self._eager = eager
+        self._rows: list[tuple[float, ...]] = []
+        self._lines: list[str] = []
 
     def append(self, sample: TruthSample) -> None:
         if sample.actuators.separated:
             row = truth_row(sample)
-            self.rows.append(row)
-            # Formatted now: the lockstep plant appends while it waits for the FSW's answer, where the
-            # formatting costs nothing, instead of half a second at the end of the run.
-            self._lines.append(_CSV.line(row))
+            if self._eager:
+                self._lines.append(_CSV.line(row))
+            else:
+                self._rows.append(row)
 
     def write(self, path: Path) -> None:
-        _CSV.write(path, self._lines)
+        _CSV.write(path, self._lines if self._eager else map(_CSV.line, self._rows))
 
 
 def write_touchdown(

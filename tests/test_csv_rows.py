@@ -11,6 +11,12 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from booster.csv_rows import NumericCsv
+from booster.protocol import validate_controls
+from plant.actuators import ActuatorCommand
+from plant.simulation import Plant
+from plant.truth_log import TruthLog
+from tests.conftest import make_mission
+from tests.plant.hil_peer import SEPARATE_ONLY
 
 CELL = st.one_of(
     st.floats(width=64),  # NaN, infinities, signed zeros, subnormals included
@@ -47,3 +53,21 @@ def test_a_file_holds_the_header_and_the_lines(tmp_path: Path) -> None:
     path = tmp_path / "deep" / "t.csv"
     table.write(path, (table.line(r) for r in rows))
     assert path.read_bytes() == b"t_s,n\r\n0.1,1\r\n0.3333333333,2\r\nnan,-3\r\n"
+
+
+def test_the_truth_log_writes_the_same_file_formatted_as_it_goes_or_at_the_end(tmp_path: Path) -> None:
+    """The HIL server's log formats each row as it comes (in its lockstep wait), the in-process one at `write`:
+    the same truth.csv either way, and only the separated frames in it."""
+    plant = Plant(make_mission("terminal_descent"), 3)
+    separate = ActuatorCommand.from_controls(validate_controls(SEPARATE_ONLY, ideal_wrench=False), plant.scaling, False)
+    eager, lazy = TruthLog(eager=True), TruthLog()
+    out = plant.observe()
+    for _ in range(30):
+        for log in (eager, lazy):
+            log.append(out.truth)
+        out = plant.step_frame(separate)
+    eager.write(tmp_path / "eager.csv")
+    lazy.write(tmp_path / "lazy.csv")
+    text = (tmp_path / "eager.csv").read_bytes()
+    assert text == (tmp_path / "lazy.csv").read_bytes()
+    assert text.count(b"\r\n") == 1 + 29  # the header and the frames after the first (attached) one
