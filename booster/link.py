@@ -174,25 +174,21 @@ class MavEndpoint:
         self.transport.send(data)
         self.counters.messages_out += 1
 
-    def send_batch(self, messages: list[MavMessage], max_datagram_bytes: int = ETHERNET_UDP_PAYLOAD_BYTES) -> int:
-        """Send `messages` in order, as few datagrams of whole packets as fit `max_datagram_bytes`; returns how
-        many datagrams. One system call per datagram, not per message (a telemetry burst is 20-40 messages)."""
-        datagrams = 0
+    def send_batch(self, messages: list[MavMessage], max_datagram_bytes: int = ETHERNET_UDP_PAYLOAD_BYTES) -> None:
+        """Send `messages` in order, as few datagrams of whole packets as fit `max_datagram_bytes`: one system call
+        per datagram, not per message (a telemetry burst is 20-40 messages)."""
         pending: list[bytes] = []
         size = 0
         for message in messages:
             packet = self.pack(message)
             if pending and size + len(packet) > max_datagram_bytes:
                 self.transport.send(b"".join(pending))
-                datagrams += 1
                 pending, size = [], 0
             pending.append(packet)
             size += len(packet)
         if pending:
             self.transport.send(b"".join(pending))
-            datagrams += 1
         self.counters.messages_out += len(messages)
-        return datagrams
 
     def _parse(self, data: bytes) -> list[MavMessage]:
         fast = framing.decode_datagram(data)
