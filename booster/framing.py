@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import struct
 from dataclasses import dataclass
+from operator import attrgetter
 from typing import Any
 
 from fastcrc import crc16  # pymavlink's own CRC when installed (it depends on it); an explicit pin here
@@ -45,6 +46,8 @@ class _Layout:
     # Encoding: the wire-order attributes to pack and their array lengths (0 for a scalar). A string is packed
     # from the bytes the constructor kept (`_<field>_raw`), as pymavlink's generated `pack` does.
     wire: tuple[tuple[str, int], ...]
+    # All the wire-order attributes in one call, when none is an array (most telemetry): a tuple to pack as is.
+    scalars: attrgetter[Any] | None
 
 
 def _layout(cls: type) -> _Layout:
@@ -62,7 +65,8 @@ def _layout(cls: type) -> _Layout:
         for name, n in zip(c.ordered_fieldnames, lengths, strict=True)
     )
     text = "s" in c.unpacker.format
-    return _Layout(cls, int(c.id), bytes((c.crc_extra,)), c.unpacker, fields, identity, text, wire)
+    scalars = attrgetter(*(name for name, _ in wire)) if len(wire) > 1 and all(n == 0 for _, n in wire) else None
+    return _Layout(cls, int(c.id), bytes((c.crc_extra,)), c.unpacker, fields, identity, text, wire, scalars)
 
 
 _LAYOUTS: dict[int, _Layout] = {msg_id: _layout(cls) for msg_id, cls in mavlink.mavlink_map.items()}
@@ -115,6 +119,28 @@ def decode_datagram(data: bytes) -> list[MavMessage] | None:
     return out
 
 
+def single_packet_id(data: bytes) -> int | None:
+    """The message id of a datagram that is exactly one valid packet `decode_datagram` takes (MAVLink 2,
+    unsigned, of the dialect, its CRC checked); None for anything else. Lets a receiver keep a packet it only
+    logs as bytes, and decode it later."""
+    size = len(data)
+    if (
+        size < _HEADER_LEN + _CRC_LEN
+        or data[0] != _MAGIC_V2
+        or data[2] != 0
+        or size != _HEADER_LEN + data[1] + _CRC_LEN
+    ):
+        return None
+    msg_id = data[7] | (data[8] << 8) | (data[9] << 16)
+    layout = _LAYOUTS.get(msg_id)
+    if layout is None:
+        return None
+    crc = data[size - 2] | (data[size - 1] << 8)
+    if _mcrf4xx(layout.crc_extra, _mcrf4xx(data[1 : size - _CRC_LEN], _CRC_INIT)) != crc:
+        return None
+    return msg_id
+
+
 def encode(message: MavMessage, mav: Any) -> bytes | None:
     """The packet pymavlink's `message.pack(mav)` gives, for an unsigned link; None otherwise (then pymavlink
     packs and signs). Unlike pymavlink it leaves the message's own buffers alone: nothing reads them from a sent
@@ -122,20 +148,23 @@ def encode(message: MavMessage, mav: Any) -> bytes | None:
     layout = _BY_CLASS.get(type(message))
     if layout is None or mav.signing.sign_outgoing:
         return None
-    values: list[Any] = []
-    for name, n in layout.wire:
-        value = getattr(message, name)
-        if n:
-            values.extend(value[:n])
-        else:
-            values.append(value)
-    payload = layout.unpacker.pack(*values)
+    if layout.scalars is not None:
+        payload = layout.unpacker.pack(*layout.scalars(message))
+    else:
+        values: list[Any] = []
+        for name, n in layout.wire:
+            value = getattr(message, name)
+            if n:
+                values.extend(value[:n])
+            else:
+                values.append(value)
+        payload = layout.unpacker.pack(*values)
+    # MAVLink 2 drops the payload's trailing zeros, but keeps its first byte.
+    payload = payload.rstrip(b"\x00") or payload[:1]
     plen = len(payload)
-    while plen > 1 and payload[plen - 1] == 0:
-        plen -= 1
     msg_id = layout.msg_id
     header = _HEADER.pack(
         _MAGIC_V2, plen, 0, 0, mav.seq, mav.srcSystem, mav.srcComponent, msg_id & 0xFFFF, msg_id >> 16
     )
-    body = header + payload[:plen]
+    body = header + payload
     return body + _CRC.pack(_mcrf4xx(layout.crc_extra, _mcrf4xx(body[1:], _CRC_INIT)))

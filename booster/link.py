@@ -158,10 +158,11 @@ class MavEndpoint:
         self.counters = LinkCounters()
 
     def pack(self, message: MavMessage) -> bytes:
+        """One packet, with this link's next sequence number: a receiver counts lost packets by the gaps
+        (pymavlink's `MAVLink.send` steps it, but the endpoint packs and sends in two calls)."""
         fast = framing.encode(message, self.mav)
-        if fast is not None:
-            return fast
-        data: bytes = message.pack(self.mav)
+        data: bytes = fast if fast is not None else message.pack(self.mav)
+        self.mav.seq = (self.mav.seq + 1) % 256
         return data
 
     def send(self, message: MavMessage) -> bytes:
@@ -211,10 +212,18 @@ class MavEndpoint:
 
     def recv(self, timeout_s: float) -> list[MavMessage]:
         """Messages of the next datagram within `timeout_s` (possibly none)."""
+        data = self.recv_datagram(timeout_s)
+        return [] if data is None else self.parse(data)
+
+    def recv_datagram(self, timeout_s: float) -> bytes | None:
+        """The next datagram within `timeout_s`, counted, not yet parsed (`parse` it, or keep it as it came)."""
         data = self.transport.recv(timeout_s)
-        if data is None:
-            return []
-        self.counters.datagrams_in += 1
+        if data is not None:
+            self.counters.datagrams_in += 1
+        return data
+
+    def parse(self, data: bytes) -> list[MavMessage]:
+        """The messages of a datagram `recv_datagram` gave (none from a malformed one, counted)."""
         messages = self._parse(data)
         self.counters.messages_in += len(messages)
         return messages

@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from booster import framing
 from booster import protocol as p
 from booster.csv_rows import NumericCsv
 from booster.frames import geodetic_to_ned, ned_to_geodetic
@@ -41,6 +42,7 @@ from fsw.hil_io import HilDecoder, SensorFrame, TruthSample, actuator_message
 from fsw.params import ParamStore
 from fsw.thesis_pitch import build_flight_software
 
+_TRUTH_MSG_ID = mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION
 log = logging.getLogger("booster.fsw")
 SPIN_S = 0.0015  # the end of each real-time period is waited for by spinning, not sleeping
 
@@ -213,11 +215,13 @@ class NavLog:
     ROW = 23  # values kept per cycle: the columns without the 7 truth ones
     TRUTH = 7
 
-    def __init__(self) -> None:
+    def __init__(self, decode_truth: Callable[[bytes], TruthSample]) -> None:
         # Flat arrays of doubles, not tuples of float objects: a 600 s flight is 60k rows, ~10 MB this way.
         self._rows = array("d")
-        self._truth = array("d")
-        self._truth_at: dict[int, int] = {}  # HIL truth closes its frame after the cycle: joined on write
+        # HIL truth closes its frame after the cycle: joined on write. Its packets are kept as they came and
+        # decoded then, for the log only (decoding them as they came was 10 us a cycle, 2 % of the FSW's work).
+        self._truth_packets: list[bytes | TruthSample] = []
+        self._decode_truth = decode_truth
 
     def append(self, fsw: FlightSoftware, time_usec: int, exec_s: float) -> None:
         # Every cycle, so no numpy on 3-vectors here: the variances go in, their roots come out in `write`.
@@ -229,9 +233,9 @@ class NavLog:
         rows.extend(ekf.P.diagonal()[:9].tolist())
         rows.append(exec_s * 1e3)
 
-    def add_truth(self, truth: TruthSample) -> None:
-        self._truth_at[truth.time_usec] = len(self._truth) // self.TRUTH
-        self._truth.extend((*truth.pos_ned_m, *truth.q_wxyz))
+    def add_truth(self, truth: bytes | TruthSample) -> None:
+        """One frame's truth: its HIL_STATE_QUATERNION packet as it came, or decoded already."""
+        self._truth_packets.append(truth)
 
     def write(self, path: Path) -> None:
         table = NumericCsv(self.COLUMNS, precision=9)
@@ -239,10 +243,13 @@ class NavLog:
 
     def _table(self) -> Iterator[tuple[float | int, ...]]:
         missing = (math.nan,) * self.TRUTH
+        truth_at: dict[int, tuple[float, ...]] = {}
+        for packet in self._truth_packets:
+            sample = self._decode_truth(packet) if isinstance(packet, bytes) else packet
+            truth_at[sample.time_usec] = (*sample.pos_ned_m, *sample.q_wxyz)
         for start in range(0, len(self._rows), self.ROW):
             row = self._rows[start : start + self.ROW]
-            at = self._truth_at.get(int(row[0]))
-            truth = missing if at is None else tuple(self._truth[at * self.TRUTH : (at + 1) * self.TRUTH])
+            truth = truth_at.get(int(row[0]), missing)
             sig = (math.sqrt(max(variance, 0.0)) for variance in row[13:22])
             yield (int(row[0]), row[1], int(row[2]), *row[3:13], *sig, *truth, row[-1])
 
@@ -281,7 +288,7 @@ class Executive:
         self.pace_standby = pace_standby
         self.decoder = HilDecoder(fsw.mission)
         self.stats = LoopStats()
-        self.nav_log = NavLog()
+        self.nav_log = NavLog(self._decode_truth)
         self.period_s = fsw.frame_dt_s / speed
         self._frame: SensorFrame | None = None
         self._last_usec = -1
@@ -301,9 +308,25 @@ class Executive:
             Task("predict", 1, 1.0, fsw.task_predict, background=True),
             Task("plan", 10, 5.0, fsw.task_plan, background=True),
         )
-        for task in self.tasks:
-            self.stats.tasks[task.name] = TaskStats()
         self.stats.tasks["transmit"] = TaskStats()
+
+    @property
+    def tasks(self) -> tuple[Task, ...]:
+        """The rate-group table, in data-flow order."""
+        return self._tasks
+
+    @tasks.setter
+    def tasks(self, tasks: tuple[Task, ...]) -> None:
+        self._tasks = tasks
+        for task in tasks:
+            self.stats.tasks.setdefault(task.name, TaskStats())
+        # Each phase's tasks with their stats and budgets in seconds, looked up once, not per task per cycle.
+        self._phases = {
+            phase: tuple(
+                (task, self.stats.tasks[task.name], task.budget_ms * 1e-3) for task in tasks if task.background is phase
+            )
+            for phase in (False, True)
+        }
 
     # --- one cycle ----------------------------------------------------------------------------------------
     def _task_read_sensors(self) -> None:
@@ -314,17 +337,18 @@ class Executive:
     def _cycle(self, background: bool = False) -> float:
         """One phase of the cycle (module docstring): the control tasks, or the background ones."""
         started = self.clock()
-        for task in self.tasks:
-            if task.background != background or self._cycle_index % task.divider:
+        index, now = self._cycle_index, time.perf_counter
+        for task, s, budget_s in self._phases[background]:
+            if index % task.divider:
                 continue
-            t0 = time.perf_counter()
+            t0 = now()
             task.run()
-            elapsed = time.perf_counter() - t0
-            s = self.stats.tasks[task.name]
+            elapsed = now() - t0
             s.runs += 1
             s.total_s += elapsed
-            s.max_s = max(s.max_s, elapsed)
-            if elapsed * 1e3 > task.budget_ms:
+            if elapsed > s.max_s:
+                s.max_s = elapsed
+            if elapsed > budget_s:
                 s.over_budget += 1
         if background:
             self._cycle_index += 1
@@ -417,6 +441,23 @@ class Executive:
         s.max_s = max(s.max_s, elapsed)
 
     # --- plant messages -------------------------------------------------------------------------------------
+    def _receive(self, timeout_s: float) -> tuple[bool, bool]:
+        """The plant's next datagram, handled: (whether one came with anything in it, whether it held a new
+        HIL_SENSOR frame). The truth comes alone in its own datagram each frame, for the log: kept as it came."""
+        data = self.plant.recv_datagram(timeout_s)
+        if data is None:
+            return False, False
+        if framing.single_packet_id(data) == _TRUTH_MSG_ID:
+            self.plant.counters.messages_in += 1
+            if self.fsw.separated:
+                self.nav_log.add_truth(data)
+            return True, False
+        messages = self.plant.parse(data)
+        due = False
+        for message in messages:
+            due = self._route(message) or due
+        return bool(messages), due
+
     def _route(self, message: MavMessage) -> bool:
         """Handle a plant message; True when it is a HIL_SENSOR frame that needs a cycle."""
         kind = message.get_type()
@@ -436,8 +477,7 @@ class Executive:
             self.fsw.on_radar(*self.decoder.radar(message))
         elif kind == "HIL_STATE_QUATERNION":
             if self.fsw.separated:
-                truth = self.decoder.truth(message)
-                self.nav_log.add_truth(truth)
+                self.nav_log.add_truth(self.decoder.truth(message))
         elif kind == "STATUSTEXT":
             text = message.text if isinstance(message.text, str) else message.text.decode("ascii", "replace")
             if text.startswith(p.PLANT_TOUCHDOWN_PREFIX):
@@ -446,6 +486,11 @@ class Executive:
             elif text.startswith(p.PLANT_END_PREFIX):
                 self._plant_ended = text
         return False
+
+    def _decode_truth(self, packet: bytes) -> TruthSample:
+        messages = framing.decode_datagram(packet)  # `_receive` kept it only if this takes it
+        assert messages is not None and len(messages) == 1
+        return self.decoder.truth(messages[0])
 
     def _answer(self, lockstep: bool) -> None:
         assert self._frame is not None
@@ -494,11 +539,8 @@ class Executive:
                 return f"no plant contact within {self.timing.first_contact_s:g} s"
             if last_plant is not None and now - last_plant > self.timing.silent_s:
                 return f"plant silent for {self.timing.silent_s:g} s"
-            messages = self.plant.recv(0.01)
-            due = False
-            for message in messages:
-                due = self._route(message) or due
-            if messages:
+            heard, due = self._receive(0.01)
+            if heard:
                 last_plant = self.clock()
             if due:
                 if self.pace_standby and not self.fsw.separated and self.fsw.params["SEQ_AUTOSTART_S"] <= 0.0:
@@ -510,7 +552,7 @@ class Executive:
                         self.sleep(wait)
                     next_pace = max(next_pace, self.clock()) + self.fsw.frame_dt_s
                 self._finish_frame(lockstep=True)
-            elif not messages:
+            elif not heard:
                 self._transmit()  # keep the ground link alive between frames
             if self._plant_ended:
                 return self._linger()
@@ -521,12 +563,10 @@ class Executive:
         last_plant: float | None = None
         while True:
             for _ in range(64):
-                messages = self.plant.recv(0.0)
-                if not messages:
+                heard, _ = self._receive(0.0)
+                if not heard:
                     break
                 last_plant = self.clock()
-                for message in messages:
-                    self._route(message)
             now = self.clock()
             if last_plant is None:
                 if now - start > self.timing.first_contact_s:

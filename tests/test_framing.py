@@ -3,6 +3,7 @@ answer wherever the fast path declines."""
 
 from __future__ import annotations
 
+import io
 import struct
 from typing import Any
 
@@ -161,9 +162,58 @@ def test_the_endpoint_sends_and_reads_the_same_bytes_as_pymavlink() -> None:
     controls = mavlink.MAVLink_hil_actuator_controls_message(123, [0.25] * 16, 129, 1)
     text = mavlink.MAVLink_statustext_message(6, b"LANDING_BURN", 0, 0)
     data = sender.pack(controls) + sender.pack(text)
-    assert data == controls.pack(_link(9, 1)) + text.pack(_link(9, 1))
+    written = io.BytesIO()
+    reference = mavlink.MAVLink(written, srcSystem=9, srcComponent=1)
+    reference.send(controls)
+    reference.send(text)
+    assert data == written.getvalue()  # the sequence numbers too: 0, then 1
     sender.send_bytes(data)
     got = receiver.recv(0.0)
     assert [m.get_type() for m in got] == ["HIL_ACTUATOR_CONTROLS", "STATUSTEXT"]
     assert got[0].controls == [0.25] * 16 and got[1].text == "LANDING_BURN"
     assert receiver.counters.malformed_datagrams == 0
+
+
+def test_each_packet_of_an_endpoint_carries_the_next_sequence_number() -> None:
+    """A receiver counts lost packets by the gaps in the 8-bit sequence (pymavlink's mavutil, QGroundControl):
+    an endpoint that sent every packet as 0 would look to them like a link losing 255 of every 256."""
+    a, b = MemoryTransport.pair()
+    sender = MavEndpoint(a, 9, 1)
+    heartbeat = mavlink.MAVLink_heartbeat_message(1, 2, 3, 4, 5, 3)
+    text = mavlink.MAVLink_statustext_message(6, b"x" * 50, 0, 0)  # not all of them by the fast path
+    sender.send(heartbeat)
+    sender.send_batch([heartbeat, text] * 150)
+    received = []
+    while (datagram := b.recv(0.0)) is not None:
+        received.extend(_reference_parse(datagram))
+    assert len(received) == 301
+    assert [m.get_seq() for m in received] == [k % 256 for k in range(301)]
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(messages(CLASSES), min_size=1, max_size=2))
+def test_a_single_packet_datagram_is_told_by_its_id_and_anything_else_is_not(batch: list[Any]) -> None:
+    """What `decode_datagram` would take as exactly one packet, and nothing more: a receiver may keep such a
+    datagram undecoded and decode it later."""
+    link = _link()
+    data = b"".join(m.pack(link) for m in batch)
+    expected = framing.decode_datagram(data)
+    assert expected is not None
+    assert framing.single_packet_id(data) == (type(batch[0]).id if len(batch) == 1 else None)
+
+
+@pytest.mark.parametrize(
+    "damage",
+    [
+        lambda b: b[:12] + bytes([b[12] ^ 1]) + b[13:],  # a flipped payload bit (CRC)
+        lambda b: b[:-3],
+        lambda b: b + b"\x01\x02",
+        lambda b: b"\xfe" + b[1:],  # MAVLink 1 magic
+        lambda b: b[:7] + struct.pack("<HB", 0xFFFF, 0xFF) + b[10:],  # an unknown message id
+        lambda b: b[:2] + bytes([mavlink.MAVLINK_IFLAG_SIGNED]) + b[3:],  # signed
+        lambda b: b"\xfd",
+    ],
+)
+def test_a_damaged_packet_is_not_taken_for_a_single_one(damage: Any) -> None:
+    assert framing.single_packet_id(_sensor_packet()) == mavlink.MAVLINK_MSG_ID_HIL_SENSOR
+    assert framing.single_packet_id(damage(_sensor_packet())) is None

@@ -3,7 +3,9 @@ guidance ahead, the impact prediction and the 10 Hz landing plan), whose results
 
 from __future__ import annotations
 
+import csv
 from dataclasses import replace
+from pathlib import Path
 
 import pytest
 
@@ -12,6 +14,8 @@ from booster.link import MavEndpoint, MemoryTransport
 from fsw.executive import Executive, ExecutiveTiming, Task
 from fsw.params import ParamStore
 from fsw.thesis_pitch import build_flight_software
+from plant import dynamics as dx
+from plant.actuators import ActuatorCommand
 from plant.hil_codec import HilEncoder, statustext
 from plant.simulation import Plant
 from tests.conftest import make_mission
@@ -135,3 +139,54 @@ def test_the_pad_is_paced_to_the_wall_clock_only_while_an_operator_is_awaited(au
         assert sum(slept) == pytest.approx((frames - 1) * executive.fsw.frame_dt_s, rel=1e-9)
     else:
         assert slept == []
+
+
+def test_each_frames_truth_packet_is_kept_as_it_came_and_joined_to_its_row_in_the_nav_log(tmp_path: Path) -> None:
+    """Sent as the HIL server sends a frame (the sensors in one datagram, the truth alone in the next), the
+    truth is kept undecoded and decoded when nav.csv is written: each row gets its own frame's truth, to the
+    wire's precision (1e-7 deg of latitude and longitude is about a centimetre; altitude in millimetres)."""
+    mission = make_mission("terminal_descent", fsw__parameters={"SEQ_AUTOSTART_S": 0.5})
+    plant = Plant(mission, 1)
+    encoder = HilEncoder(mission.sensors.reference, mission.environment.earth_radius_m)
+    plant_side, fsw_side = MemoryTransport.pair()
+    _, fsw_gcs = MemoryTransport.pair()
+    executive = Executive(
+        build_flight_software(mission, ParamStore(dict(mission.fsw.parameters))),
+        MavEndpoint(fsw_side, p.SYSID_VEHICLE, p.COMPID_AUTOPILOT),
+        MavEndpoint(fsw_gcs, p.SYSID_VEHICLE, p.COMPID_AUTOPILOT),
+        pace_standby=False,
+        timing=ExecutiveTiming(linger_s=0.0),
+    )
+    plant_ep = MavEndpoint(plant_side, p.SYSID_PLANT, p.COMPID_PLANT)
+    truths = {}
+    for _ in range(150):
+        out = plant.observe()
+        plant_ep.send_bytes(b"".join(plant_ep.pack(m) for m in encoder.sensor_messages(out)))
+        plant_ep.send(encoder.hil_state_quaternion(out.truth))
+        truths[out.truth.time_usec] = out.truth.state
+        while True:
+            heard, due = executive._receive(0.0)
+            if due:
+                executive._finish_frame(lockstep=True)
+            if not heard:
+                break
+        command = None
+        while answers := plant_ep.recv(0.0):  # taken as the HIL server takes them: the stage moves
+            for message in answers:
+                if message.get_type() == "HIL_ACTUATOR_CONTROLS":
+                    controls = p.validate_controls(list(message.controls), ideal_wrench=plant.ideal_wrench)
+                    command = ActuatorCommand.from_controls(controls, plant.scaling, plant.ideal_wrench)
+        plant.advance(command)
+    moved = [state[dx.POS_D] for state in truths.values()]
+    assert max(moved) - min(moved) > 10.0  # falling: a row joined to another frame's truth would be metres off
+    assert executive.plant.counters.malformed_datagrams == 0
+    executive.nav_log.write(tmp_path / "nav.csv")
+    with (tmp_path / "nav.csv").open() as handle:
+        rows = list(csv.DictReader(handle))
+    assert 50 < len(rows) < 150  # the rows from separation on (about 1 s of GPS fixes first)
+    for row in rows:
+        state = truths[int(row["time_usec"])]
+        for column, index in (("truth_n_m", dx.POS_N), ("truth_e_m", dx.POS_E), ("truth_d_m", dx.POS_D)):
+            assert abs(float(row[column]) - state[index]) < 0.02, column
+        for column, index in (("truth_qw", dx.Q_W), ("truth_qx", dx.Q_X), ("truth_qy", dx.Q_Y), ("truth_qz", dx.Q_Z)):
+            assert abs(float(row[column]) - state[index]) < 1e-6, column
