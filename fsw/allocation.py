@@ -15,6 +15,7 @@ Both report the moment they achieved and what they could not allocate.
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from dataclasses import dataclass
@@ -102,12 +103,15 @@ def effectiveness(model: VehicleModel, fc: FlightCondition) -> Effectiveness:
     return Effectiveness(B=B, available=available, rate_per_s=model_rates(model))
 
 
+@functools.lru_cache(maxsize=16)
 def model_rates(model: VehicleModel) -> np.ndarray:
-    """Each actuator's rate limit in normalised units per second."""
+    """Each actuator's rate limit in normalised units per second: the model's, fixed when it is built, so one
+    read-only array serves every frame."""
     rate = np.empty(N_U)
     rate[GIMBAL] = model.gimbal_rate_rad_s / model.gimbal_max_rad
     rate[FIN] = model.fin_rate_rad_s / model.fin_max_rad
     rate[GAS] = 50.0  # valves: effectively unlimited at 100 Hz
+    rate.flags.writeable = False
     return rate
 
 

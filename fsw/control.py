@@ -122,7 +122,7 @@ class DisturbanceObserver:
                 i2 * (w2 - last[2]) / dt + (w0 * h1 - w1 * h0),
             )
             alpha = dt / (self.tau_s + dt)
-            e0, e1, e2 = (float(c) for c in self.estimate)
+            e0, e1, e2 = self.estimate.tolist()
             a0, a1, a2 = self._last_applied
             self.estimate = np.array(
                 (

@@ -24,6 +24,17 @@ from fsw.vehicle_model import VehicleModel
 # Error-state layout (the one place that knows it)
 DP, DV, DTH, DBA, DBG = slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12), slice(12, 15)
 N_ERR = 15
+
+
+def _gps_jacobian() -> np.ndarray:
+    H = np.zeros((6, N_ERR))
+    H[0:3, DP] = np.eye(3)
+    H[3:6, DV] = np.eye(3)
+    H.flags.writeable = False  # one for every update
+    return H
+
+
+_H_GPS = _gps_jacobian()  # GPS measures position and velocity
 CHI2_999 = {1: 10.83, 3: 16.27, 6: 22.46}  # chi-square 99.9 % points per degrees of freedom
 HISTORY_S = 1.0
 BARO_FALLBACK_AFTER_S = 1.0  # the barometer is used only when GPS has been out this long
@@ -132,10 +143,22 @@ class StateHistory:
     def nearest(self, t_s: float) -> int | None:
         """The slot of the stored estimate nearest in time (the older of two as near), or None when `t_s` is at
         or after the newest one, or nothing is stored."""
-        if self._n == 0 or t_s >= self._t[(self._start + self._n - 1) % len(self._t)]:
+        n, start, t = self._n, self._start, self._t
+        length = len(t)
+        if n == 0 or t_s >= t[(start + n - 1) % length]:
             return None
-        slots = self._slots()
-        return int(slots[int(np.argmin(np.abs(self._t[slots] - t_s)))])
+        # The times rise oldest to newest: the nearest is the first at or after t_s, or the one before it. A
+        # bisection, not numpy over the ring (a GPS update's lookup was a fifth of its time).
+        low, high = 0, n - 1
+        while low < high:
+            mid = (low + high) // 2
+            if t[(start + mid) % length] < t_s:
+                low = mid + 1
+            else:
+                high = mid
+        if low > 0 and abs(t[(start + low - 1) % length] - t_s) <= abs(t[(start + low) % length] - t_s):
+            low -= 1
+        return (start + low) % length
 
     def pos_vel(self, slot: int) -> tuple[np.ndarray, np.ndarray]:
         return self._p[slot].copy(), self._v[slot].copy()
@@ -282,12 +305,9 @@ class Ekf:
             return False
         p_then, v_then = self._at(gps.t_s)
         nu = np.concatenate((np.array(gps.pos_ned_m) - p_then, np.array(gps.vel_ned_m_s) - v_then))
-        H = np.zeros((6, N_ERR))
-        H[0:3, DP] = np.eye(3)
-        H[3:6, DV] = np.eye(3)
         sh, sv, svel = max(gps.sigma_h_m, 0.1), max(gps.sigma_v_m, 0.1), max(gps.sigma_vel_m_s, 0.01)
         R = np.diag([sh**2, sh**2, sv**2, svel**2, svel**2, svel**2])
-        ok, test = self._update("gps", nu, H, R)
+        ok, test = self._update("gps", nu, _H_GPS, R)
         self.stats.gps_pos = test
         self.stats.gps_vel = test
         if ok:

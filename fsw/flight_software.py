@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from booster.frames import Vec3, quat_from_euler_rad, rotation_matrix, thesis_pitch_rad, tilt_rad
+from booster.frames import Vec3, body_x_ned, quat_from_euler_rad, rotation_matrix, thesis_pitch_rad, tilt_rad
 from booster.mission import Mission
 from booster.protocol import N_CHANNELS, Channel, FlightMode
 from fsw.allocation import GIMBAL, N_U, FlightCondition, PinvAllocator, QpAllocator, effectiveness
@@ -203,7 +203,7 @@ class FlightSoftware:
         """The body axis's angle from the vertical at `t_s` (a sensor's time of validity)."""
         if not self.ekf.initialised:
             return None
-        bd = rotation_matrix(self.ekf.attitude_at(t_s))[2][0]
+        bd = body_x_ned(self.ekf.attitude_at(t_s))[2]
         return math.acos(max(-1.0, min(1.0, -bd)))
 
     @property
@@ -458,13 +458,13 @@ class FlightSoftware:
         return self._fins_commanded or self.mission.initial_state.fins_deployed
 
     def _flight_condition(self, nav: NavState, out: GuidanceOutput) -> FlightCondition:
-        (r00, _, _), (r10, _, _), (r20, _, _) = rotation_matrix(nav.q_wxyz)
+        r00, r10, r20 = body_x_ned(nav.q_wxyz)  # R's first column
         # The air's speed, the wind estimate taken out: near the deck it is the wind, not the descent, that
         # blows past the fins and sets which way they work.
         wind_ne = self.guidance.wind.wind_ne_m_s
         vel = nav.vel_ned_m_s
         air_n, air_e, air_d = float(vel[0]) - float(wind_ne[0]), float(vel[1]) - float(wind_ne[1]), float(vel[2])
-        u_body = r00 * air_n + r10 * air_e + r20 * air_d  # along the body axis: R's first column
+        u_body = r00 * air_n + r10 * air_e + r20 * air_d  # along the body axis
         rho = air_density_kg_m3(nav.alt_m)
         speed = math.sqrt(air_n * air_n + air_e * air_e + air_d * air_d)
         qbar = 0.5 * rho * speed * speed

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Generator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TypeVar
 
 import numpy as np
@@ -80,15 +80,16 @@ class NavState:
     mass_kg: float
     x_cm_m: float
     specific_force_ned_m_s2: np.ndarray  # what the accelerometers feel, in NED (no gravity in it)
+    # Once, not per use: the tasks of a cycle asked for it several times each (3 % of the guidance's time).
+    speed_m_s: float = field(init=False)
+
+    def __post_init__(self) -> None:
+        v = self.vel_ned_m_s
+        object.__setattr__(self, "speed_m_s", math.sqrt(float(v @ v)))
 
     @property
     def alt_m(self) -> float:
         return -float(self.pos_ned_m[2])
-
-    @property
-    def speed_m_s(self) -> float:
-        v = self.vel_ned_m_s
-        return math.sqrt(float(v @ v))
 
     def feet_height_m(self) -> float:
         """Height of the base above the deck, the stage taken as upright (what matters near the deck)."""
@@ -171,8 +172,9 @@ def impact_coast(
     floats, not arrays: numpy's per-call cost on 3-vectors was four fifths of a slice."""
     cd_area = model.drag_area_m2(fins_out)
     k = 0.5 * drag_scale * cd_area / nav.mass_kg
-    pn, pe, pd = (float(x) for x in nav.pos_ned_m)
-    vn, ve, vd = (float(x) for x in nav.vel_ned_m_s)
+    p, v = nav.pos_ned_m, nav.vel_ned_m_s
+    pn, pe, pd = float(p[0]), float(p[1]), float(p[2])
+    vn, ve, vd = float(v[0]), float(v[1]), float(v[2])
     ignition: Impact | None = None
     margin = ignition_margin(pd, vd) if ignition_margin is not None else -math.inf
     if margin > 0.0:

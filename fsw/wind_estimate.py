@@ -57,8 +57,9 @@ def crossflow_wind(
     xn, xe, xd = float(axis_ned[0]) / size, float(axis_ned[1]) / size, float(axis_ned[2]) / size
     if abs(xd) < math.cos(MAX_AXIS_TILT_RAD):
         return None
-    fn, fe, fd = (float(c) for c in aero_specific_force_ned_m_s2[:3])
-    vn, ve, vd = (float(c) for c in vel_ned_m_s[:3])
+    f, v = aero_specific_force_ned_m_s2, vel_ned_m_s
+    fn, fe, fd = float(f[0]), float(f[1]), float(f[2])
+    vn, ve, vd = float(v[0]), float(v[1]), float(v[2])
     # Across the axis (I - x x^T): the force's part is the crossflow's, the velocity's less it the wind's.
     f_along, v_along = xn * fn + xe * fe + xd * fd, xn * vn + xe * ve + xd * vd
     bn = vn - xn * v_along + (fn - xn * f_along) / gain_per_s

@@ -80,6 +80,24 @@ class ActuatorState:
     separated: bool = False
     ignitions: int = 0
 
+    def snapshot(self) -> ActuatorState:
+        """A copy that the state's own later steps leave alone (its lists copied too): the truth log keeps one a
+        frame. (`dataclasses.replace` took 10 us of each frame for the same.)"""
+        return ActuatorState(
+            self.throttle,
+            self.engines_lit,
+            self.ignition_target,
+            self.ignition_remaining_s,
+            self.gimbal_pitch_rad,
+            self.gimbal_yaw_rad,
+            self.fins_rad.copy(),
+            self.cold_gas.copy(),
+            self.fins_deployed,
+            self.legs_deployed,
+            self.separated,
+            self.ignitions,
+        )
+
 
 def lag_rate_limited(current: float, command: float, alpha: float, max_step: float) -> float:
     """One step of a first-order lag (alpha = 1 - exp(-dt / tau)) whose change is also rate-limited."""

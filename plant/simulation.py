@@ -8,7 +8,7 @@ never changes another's draws.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -226,7 +226,7 @@ class Plant:
             time_usec=self.time_usec,
             state=tuple(self.state),
             loads=loads,
-            actuators=replace(a, fins_rad=list(a.fins_rad), cold_gas=list(a.cold_gas)),
+            actuators=a.snapshot(),
             thrust_n=self.thrust_n() if self.state[dx.MASS] > self.mission.vehicle.dry_mass_kg else 0.0,
             wind_ned_m_s=self._wind,
             pitch_rad=thesis_pitch_rad(q, self.plane_heading_rad),

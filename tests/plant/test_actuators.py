@@ -371,3 +371,24 @@ def test_ideal_wrench_out_of_range_names_the_wrench_channel(channel: WrenchChann
     with pytest.raises(ActuatorValueError) as info:
         validate_controls(controls, ideal_wrench=True)
     assert f"controls[{int(channel)}] ({channel.name}) = 1.25 outside [-1.0, 1.0]" in str(info.value)
+
+
+@given(
+    values=st.lists(st.floats(allow_nan=False), min_size=14, max_size=14),
+    counts=st.lists(st.integers(0, 3), min_size=3, max_size=3),
+    separated=st.booleans(),
+)
+def test_a_snapshot_is_an_equal_copy_that_later_steps_leave_alone(
+    values: list[float], counts: list[int], separated: bool
+) -> None:
+    """Every field, in the constructor's order (a field added to the state and not to `snapshot` fails here)."""
+    state = ActuatorState(
+        values[0], counts[0], counts[1], values[1], values[2], values[3],
+        values[4:8], values[8:12], values[12], values[13], separated, counts[2],
+    )  # fmt: skip
+    copy = state.snapshot()
+    assert copy == replace(state, fins_rad=list(state.fins_rad), cold_gas=list(state.cold_gas))
+    state.fins_rad[0] += 1.0
+    state.cold_gas[3] += 1.0
+    state.throttle += 1.0
+    assert copy.fins_rad == values[4:8] and copy.cold_gas == values[8:12] and copy.throttle == values[0]
