@@ -64,12 +64,11 @@ def fly_inprocess(
         for message in encoder.frame_messages(out):
             plant_ep.send(message)
         while True:
-            messages = executive.plant.recv(0.0)
-            if not messages:
+            heard, due = executive._receive(0.0)  # the executive's own loops take datagrams so
+            if due:
+                executive._finish_frame(lockstep=True)
+            if not heard:
                 break
-            for message in messages:
-                if executive._route(message):
-                    executive._finish_frame(lockstep=True)
         for message in plant_ep.recv(0.0):
             if message.get_type() == "HIL_ACTUATOR_CONTROLS" and message.time_usec == out.truth.time_usec:
                 controls = p.validate_controls(list(message.controls), ideal_wrench=plant.ideal_wrench)
@@ -89,10 +88,12 @@ def fly_inprocess(
     )
     for message in [*encoder.frame_messages(out), statustext(ended)]:
         plant_ep.send(message)
-    while messages := executive.plant.recv(0.0):
-        for message in messages:
-            if executive._route(message):
-                executive._finish_frame(lockstep=True)
+    while True:
+        heard, due = executive._receive(0.0)
+        if due:
+            executive._finish_frame(lockstep=True)
+        if not heard:
+            break
     executive._linger()
     if out_dir is not None:
         truth.write(out_dir / "truth.csv")
