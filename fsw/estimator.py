@@ -368,14 +368,17 @@ class Ekf:
         return math.sqrt(max(self.P[0, 0], self.P[1, 1])), math.sqrt(self.P[2, 2])
 
     def flags(self, radar_recent: bool) -> int:
+        # The diagonal once, as floats (indexing the matrix element by element was most of this).
+        d = self.P.diagonal().tolist()
+        attitude = d[6:9]
         flags = 0
-        if float(np.max(np.diag(self.P)[DTH])) < math.radians(3.0) ** 2:
+        if not any(math.isnan(x) for x in attitude) and max(attitude) < math.radians(3.0) ** 2:  # np.max's NaN
             flags |= EST_ATTITUDE
-        if max(self.P[3, 3], self.P[4, 4]) < 1.0:
+        if max(d[3], d[4]) < 1.0:
             flags |= EST_VELOCITY_HORIZ
-        if self.P[5, 5] < 1.0:
+        if d[5] < 1.0:
             flags |= EST_VELOCITY_VERT
-        h, v = self.pos_sigma_m
+        h, v = math.sqrt(max(d[0], d[1])), math.sqrt(d[2])  # pos_sigma_m
         if h < 10.0:
             flags |= EST_POS_HORIZ_ABS
         if v < 10.0:

@@ -38,6 +38,7 @@ from booster.mission import Mission
 from booster.protocol import FlightMode
 from fsw.flight_software import FlightSoftware
 from fsw.ground_link import CommandResult, GroundLink, Telemetry
+from fsw.guidance import vector_norm
 from fsw.hil_io import HilDecoder, SensorFrame, TruthSample, actuator_message
 from fsw.params import ParamStore
 from fsw.thesis_pitch import build_flight_software
@@ -394,7 +395,7 @@ class Executive:
             ("thrust_n", fsw.thrust_cmd_n),
             ("alloc_ms", out.alloc_solve_s * 1e3),
             ("exec_ms", exec_s * 1e3),
-            ("miss_m", float(np.linalg.norm(fsw.guidance.impact_error_m()))),
+            ("miss_m", vector_norm(fsw.guidance.impact_error_m())),
             ("inno_gps", stats.gps_pos),
             ("inno_radar", stats.radar),
             ("inno_mag", stats.mag),
@@ -415,7 +416,7 @@ class Executive:
             lat_deg=lat,
             lon_deg=lon,
             alt_m=alt,
-            airspeed_m_s=float(np.linalg.norm(ekf.v)),
+            airspeed_m_s=vector_norm(ekf.v),
             throttle=fsw.controls[p.Channel.THROTTLE],
             landed=fsw.sequencer.mode in (FlightMode.STANDBY, FlightMode.LANDED, FlightMode.SAFED),
             estimator_flags=ekf.flags(fsw.t_s - fsw._last_radar_t_s < 1.0),

@@ -122,14 +122,14 @@ def _vec3(v: np.ndarray) -> Vec3:
     return float(v[0]), float(v[1]), float(v[2])
 
 
-def _norm(v: np.ndarray) -> float:
+def vector_norm(v: np.ndarray) -> float:
     """np.linalg.norm of a vector to the bit (it is the root of the vector's dot), without its 2 us of dispatch:
     the guidance takes several a cycle (tests/fsw/test_guidance.py checks the identity)."""
     return math.sqrt(float(v.dot(v)))
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
-    n = _norm(v)
+    n = vector_norm(v)
     return v / n if n > 1e-9 else np.array([0.0, 0.0, -1.0])
 
 
@@ -430,8 +430,8 @@ class Guidance:
                 miss_p = self.target_ned_m[:2] - steering.pos_ned_m[:2]
                 miss_v = -steering.vel_ned_m_s[:2]
                 wanted = p["GDN_AERO_K"] * (r_vr * miss_p - r_pr * miss_v) / det
-        miss_m = _norm(self.impact_error_m())
-        size = _norm(wanted)
+        miss_m = vector_norm(self.impact_error_m())
+        size = vector_norm(wanted)
         if size > p["GDN_AERO_MAXACC"]:
             wanted *= p["GDN_AERO_MAXACC"] / size
         # Only the push across the flow is the steering's: the drag along it is in the prediction already.
@@ -442,7 +442,7 @@ class Guidance:
         if miss_m > 0.0 and self.impact_ned_m is not None:
             self._tilt = self._tilt - p["GDN_AERO_KI"] * (wanted_3 - felt_3)[:2] * dt_s
         limit = math.tan(math.radians(p["GDN_AERO_MAXAOA"]))
-        norm = _norm(self._tilt)
+        norm = vector_norm(self._tilt)
         if norm > limit:
             self._tilt *= limit / norm
         axis = _unit(axis + np.array([self._tilt[0], self._tilt[1], 0.0]))
@@ -688,7 +688,7 @@ class Guidance:
     ) -> tuple[np.ndarray, np.ndarray]:
         """(`wind_push_m_s2`, `wind_push_slope_m_s2`) together: one pass over the coefficients."""
         wind = np.asarray(self.wind.wind_ne_m_s, dtype=float)[:2]
-        across = _norm(wind)
+        across = vector_norm(wind)
         alt = np.atleast_1d(np.asarray(alt_m, dtype=float))
         aero = self.model.body_aero
         fall = np.maximum(np.atleast_1d(np.asarray(descent_m_s, dtype=float)), 0.0)
@@ -781,7 +781,7 @@ class Guidance:
             lean = self.plan.accel_at(nav.t_s) / vertical
         else:
             lean = self._lateral_feedback(nav, h, vertical, tilt_max, dt_s)
-        size = _norm(lean)
+        size = vector_norm(lean)
         if size > tilt_max:
             lean = lean * (tilt_max / size)
         self._lean_accel = lean * vertical
@@ -802,7 +802,7 @@ class Guidance:
         p = self.params
         offset = nav.pos_ned_m[:2] - self.target_ned_m[:2]
         creep = -p["GDN_TERM_CREEP"] * offset
-        size = _norm(creep)
+        size = vector_norm(creep)
         if size > p["GDN_TERM_VMAX"]:
             creep *= p["GDN_TERM_VMAX"] / size
         residual = self._lateral_disturbance - self._wind_push_now_m_s2(nav)
@@ -862,7 +862,7 @@ class Guidance:
         vertical = self.vertical_specific_force_m_s2(gate, speed, mass_kg)
         dt, reach, push = self._terminal_profile(gate, mass_kg, vertical, residual)
         gained = (push * dt[:, None]).sum(axis=0)
-        size = _norm(gained)
+        size = vector_norm(gained)
         share = self.params["GDN_TERM_SHARE"]
         excess = size - share * float((reach * dt).sum())
         if excess <= 0.0:
@@ -896,7 +896,7 @@ class Guidance:
         felt = nav.specific_force_ned_m_s2[:2]
         self._burn_tilt = self._burn_tilt + sign * p["GDN_LAT_KI"] * (wanted - felt) * dt_s
         tilt = feedforward + self._burn_tilt
-        size = _norm(tilt)
+        size = vector_norm(tilt)
         if size > tilt_max:
             tilt *= tilt_max / size
             self._burn_tilt = tilt - feedforward  # anti-windup: the integral holds at the limit

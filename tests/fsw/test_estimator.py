@@ -16,7 +16,21 @@ from scipy.stats import chi2
 
 from booster.frames import Quat, quat_from_euler_rad, quat_multiply, rotation_matrix
 from booster.mission import Mission
-from fsw.estimator import EST_GPS_GLITCH, GPS_RESET_AFTER_S, Ekf, GpsReading, ImuReading, StateHistory
+from fsw.estimator import (
+    EST_ACCEL_ERROR,
+    EST_ATTITUDE,
+    EST_GPS_GLITCH,
+    EST_POS_HORIZ_ABS,
+    EST_POS_VERT_ABS,
+    EST_POS_VERT_AGL,
+    EST_VELOCITY_HORIZ,
+    EST_VELOCITY_VERT,
+    GPS_RESET_AFTER_S,
+    Ekf,
+    GpsReading,
+    ImuReading,
+    StateHistory,
+)
 from fsw.vehicle_model import VehicleModel
 from tests.conftest import make_mission
 
@@ -452,3 +466,47 @@ def test_the_compiled_propagation_is_the_block_form_of_the_error_state_filter(
     assert np.allclose(ekf.p, before.p + before.v * DT + 0.5 * acc_ned * DT * DT, rtol=1e-12, atol=1e-9)
     assert np.array_equal(ekf.specific_force_b, a_b) and np.array_equal(ekf.omega_b, w_b)
     assert math.isclose(math.sqrt(sum(c * c for c in ekf.q)), 1.0, abs_tol=1e-15)
+
+
+def _flags_as_numpy_did(P: np.ndarray, radar_recent: bool, glitch: bool, bad: bool) -> int:
+    """The flags as first written, on numpy (the reference for the float version)."""
+    flags = 0
+    if float(np.max(np.diag(P)[6:9])) < math.radians(3.0) ** 2:
+        flags |= EST_ATTITUDE
+    if max(P[3, 3], P[4, 4]) < 1.0:
+        flags |= EST_VELOCITY_HORIZ
+    if P[5, 5] < 1.0:
+        flags |= EST_VELOCITY_VERT
+    h, v = math.sqrt(max(P[0, 0], P[1, 1])), math.sqrt(P[2, 2])
+    if h < 10.0:
+        flags |= EST_POS_HORIZ_ABS
+    if v < 10.0:
+        flags |= EST_POS_VERT_ABS
+    if radar_recent:
+        flags |= EST_POS_VERT_AGL
+    if glitch:
+        flags |= EST_GPS_GLITCH
+    if bad:
+        flags |= EST_ACCEL_ERROR
+    return flags
+
+
+_VARIANCE = st.one_of(
+    st.floats(0.0, 1e3), st.sampled_from([0.0, 1.0, 100.0, math.radians(3.0) ** 2, math.inf, math.nan])
+)
+
+
+@settings(deadline=None)  # the first example builds a filter (its kernels load)
+@given(
+    diagonal=st.lists(_VARIANCE, min_size=15, max_size=15),
+    radar=st.booleans(),
+    glitch=st.booleans(),
+    bad=st.booleans(),
+)
+def test_the_health_flags_are_the_numpy_ones(diagonal: list[float], radar: bool, glitch: bool, bad: bool) -> None:
+    """Bit for bit, NaN and infinite variances included (a diverged filter's flags)."""
+    ekf = Ekf(SENSORS, MODEL, DT)
+    ekf.P = np.diag(diagonal)
+    ekf._gps_rejected_since = 1.0 if glitch else None
+    ekf.stats.bad_frames = 1 if bad else 0
+    assert ekf.flags(radar) == _flags_as_numpy_did(ekf.P, radar, glitch, bad)

@@ -291,9 +291,9 @@ def test_the_leans_own_push_is_the_plants_slope_into_the_wind(fall_m_s: float, w
     st.lists(st.floats(allow_nan=True, allow_infinity=True, width=64), min_size=2, max_size=3),
 )
 def test_the_guidance_norm_is_numpys_to_the_bit(values: list[float]) -> None:
-    """`_norm` stands in for np.linalg.norm in the cycle: the same double for every vector, overflow included."""
+    """`vector_norm` stands in for np.linalg.norm in the cycle: the same double for every vector, overflow included."""
     v = np.array(values)
     with np.errstate(all="ignore"):
         expected = float(np.linalg.norm(v))
-    got = guidance._norm(v)
+    got = guidance.vector_norm(v)
     assert got == expected or (math.isnan(got) and math.isnan(expected))
