@@ -44,6 +44,12 @@ from fsw.params import ParamStore
 from fsw.thesis_pitch import build_flight_software
 
 _TRUTH_MSG_ID = mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION
+# The telemetry's slots, in frames into each 100 ms: off frame 0, where the GPS update (the plant's fixes come
+# every tenth frame) and the 10 Hz landing plan already load the cycle, and the 5 Hz bulk (twenty named values)
+# apart from the 10 Hz streams. Each group's burst then fits in the slack the plant's step leaves a frame; all
+# in frame 0, they delayed the next frame's answer by 0.3-0.5 ms (0.6 s of a lockstep flight's 14).
+TELEMETRY_SLOT_FRAMES = 3
+TELEMETRY_BULK_SLOT_FRAMES = {"NAMED_VALUE_FLOAT": 6, "GLOBAL_POSITION_INT": 6}
 log = logging.getLogger("booster.fsw")
 SPIN_S = 0.0015  # the end of each real-time period is waited for by spinning, not sleeping
 
@@ -280,7 +286,15 @@ class Executive:
         self.plant = plant
         self.ground_endpoint = ground
         self.commands = Commands(fsw)
-        self.ground = GroundLink(ground, fsw.params, self.commands)
+        self.ground = GroundLink(
+            ground,
+            fsw.params,
+            self.commands,
+            phase_s={
+                name: TELEMETRY_BULK_SLOT_FRAMES.get(name, TELEMETRY_SLOT_FRAMES) * fsw.frame_dt_s
+                for name in p.TELEMETRY_RATES_HZ
+            },
+        )
         self.realtime = realtime
         self.speed = speed
         self.timing = timing

@@ -256,7 +256,15 @@ def _enum_name(enum: str, value: int) -> str:
 class GroundLink:
     """The vehicle's MAVLink ground link; call `service` once per FSW cycle."""
 
-    def __init__(self, endpoint: MavEndpoint, params: ParamStore, commands: VehicleCommands) -> None:
+    def __init__(
+        self,
+        endpoint: MavEndpoint,
+        params: ParamStore,
+        commands: VehicleCommands,
+        phase_s: Mapping[str, float] | None = None,
+    ) -> None:
+        """`phase_s`: a stream's first slot (s on the clock `service` is given), its cadence from there; a stream
+        without one is due at the first service."""
         self._endpoint = endpoint
         self._params = params
         self._commands = commands
@@ -276,7 +284,14 @@ class GroundLink:
         self._statustext_id = 0
         self._after_ack: list[MavMessage] = []  # what a command asked for goes out after its COMMAND_ACK
 
-        self._streams = {name: _Stream(_interval(rate), _interval(rate)) for name, rate in p.TELEMETRY_RATES_HZ.items()}
+        phases = phase_s or {}
+        unknown = set(phases) - set(p.TELEMETRY_RATES_HZ)
+        if unknown:
+            raise ValueError(f"phase for streams the link does not send: {sorted(unknown)}")
+        self._streams = {
+            name: _Stream(_interval(rate), _interval(rate), phases.get(name))
+            for name, rate in p.TELEMETRY_RATES_HZ.items()
+        }
         self._next_due_s = -math.inf  # the earliest stream's due time; -inf: walk the streams at the next service
         self._stream_by_id = {message_id: name for name, message_id in TELEMETRY.items()}
         self._builders: dict[str, Callable[[Telemetry], list[MavMessage]]] = {

@@ -190,3 +190,41 @@ def test_each_frames_truth_packet_is_kept_as_it_came_and_joined_to_its_row_in_th
             assert abs(float(row[column]) - state[index]) < 0.02, column
         for column, index in (("truth_qw", dx.Q_W), ("truth_qx", dx.Q_X), ("truth_qy", dx.Q_Y), ("truth_qz", dx.Q_Z)):
             assert abs(float(row[column]) - state[index]) < 1e-6, column
+
+
+def test_the_telemetry_goes_out_in_its_slots_off_the_frame_of_the_gps_update_and_the_landing_plan() -> None:
+    """The 10 Hz streams in frame 3 of every ten, the 5 Hz bulk (named values, global position) in frame 6 of
+    every twenty; frame 0 carries the GPS update and the landing plan."""
+    mission = make_mission("terminal_descent")
+    plant = Plant(mission, 1)
+    encoder = HilEncoder(mission.sensors.reference, mission.environment.earth_radius_m)
+    plant_side, fsw_side = MemoryTransport.pair()
+    fsw_gcs, gcs_side = MemoryTransport.pair()
+    executive = Executive(
+        build_flight_software(mission, ParamStore(dict(mission.fsw.parameters))),
+        MavEndpoint(fsw_side, p.SYSID_VEHICLE, p.COMPID_AUTOPILOT),
+        MavEndpoint(fsw_gcs, p.SYSID_VEHICLE, p.COMPID_AUTOPILOT),
+        pace_standby=False,
+        timing=ExecutiveTiming(linger_s=0.0),
+    )
+    plant_ep = MavEndpoint(plant_side, p.SYSID_PLANT, p.COMPID_PLANT)
+    gcs = MavEndpoint(gcs_side, p.SYSID_GCS, p.COMPID_GCS)
+    frames_of: dict[str, list[int]] = {}
+    for frame in range(45):
+        for message in encoder.frame_messages(plant.observe()):
+            plant_ep.send(message)
+        while True:
+            heard, due = executive._receive(0.0)
+            if due:
+                executive._finish_frame(lockstep=True)
+            if not heard:
+                break
+        while (data := gcs_side.recv(0.0)) is not None:
+            for message in gcs.parse(data):
+                frames_of.setdefault(message.get_type(), []).append(frame)
+        plant.advance(None)
+    for name in ("ATTITUDE", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED", "ACTUATOR_OUTPUT_STATUS"):
+        assert frames_of[name] == [3, 13, 23, 33, 43], name
+    assert frames_of["HEARTBEAT"] == [3]
+    assert frames_of["GLOBAL_POSITION_INT"] == [6, 26]
+    assert sorted(set(frames_of["NAMED_VALUE_FLOAT"])) == [6, 26]

@@ -246,6 +246,27 @@ def test_default_rates_over_one_second() -> None:
         assert abs(count - p.TELEMETRY_RATES_HZ["NAMED_VALUE_FLOAT"]) <= 1, name
 
 
+def test_a_stream_with_a_phase_starts_at_it_and_keeps_its_rate() -> None:
+    """The executive spreads the streams' bursts over the frames; each keeps its cadence from its slot."""
+    rig = Rig()
+    rig.link = GroundLink(rig.vehicle, rig.params, rig.commands, phase_s={"ATTITUDE": 0.03, "HEARTBEAT": 0.5})
+    sent_at: dict[str, list[float]] = {"ATTITUDE": [], "HEARTBEAT": [], "LOCAL_POSITION_NED": []}
+    for i in range(200):
+        now = i / 100.0
+        for message in rig.service(now):
+            if message.get_type() in sent_at:
+                sent_at[message.get_type()].append(now)
+    assert sent_at["ATTITUDE"] == pytest.approx([0.03 + 0.1 * k for k in range(20)])
+    assert sent_at["HEARTBEAT"] == pytest.approx([0.5, 1.5])
+    assert sent_at["LOCAL_POSITION_NED"] == pytest.approx([0.1 * k for k in range(20)])  # no phase: at once
+
+
+def test_a_phase_for_a_stream_the_link_does_not_send_is_an_error() -> None:
+    rig = Rig()
+    with pytest.raises(ValueError, match="ATTITUDE_TARGET"):
+        GroundLink(rig.vehicle, rig.params, rig.commands, phase_s={"ATTITUDE_TARGET": 0.01})
+
+
 def test_a_cycles_telemetry_shares_datagrams_within_an_ethernet_frame() -> None:
     """Every stream is due at the first service: one burst of packets, back to back in as few datagrams as fit
     1472 bytes (no IP fragmentation on a LAN), each one whole for pymavlink's own byte parser, in order."""
