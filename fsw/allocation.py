@@ -68,38 +68,46 @@ _FIN_N_Z = tuple(fin.e_n[1] for fin in FINS)
 
 
 def effectiveness(model: VehicleModel, fc: FlightCondition) -> Effectiveness:
-    B = np.zeros((3, N_U))
-    available = np.zeros(N_U, dtype=bool)
+    # The 30 entries as floats, made an array once (zeros and slice assignments were most of this).
+    g_pitch = g_yaw = 0.0
     lever = fc.x_cm_m - model.x_engine_m
-    if fc.thrust_n > 1.0:  # a newton is no engine: keeps the pseudo-inverse away from subnormal numbers
+    gimbal = fc.thrust_n > 1.0  # a newton is no engine: keeps the pseudo-inverse away from subnormal numbers
+    if gimbal:
         # Small-angle gimbal moments: T L delta (see plant/dynamics.py for the sign convention).
-        B[1, 0] = fc.thrust_n * lever * model.gimbal_max_rad
-        B[2, 1] = fc.thrust_n * lever * model.gimbal_max_rad
-        available[GIMBAL] = True
-    if (
+        g_pitch = fc.thrust_n * lever * model.gimbal_max_rad
+        g_yaw = fc.thrust_n * lever * model.gimbal_max_rad
+    fin_roll: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)
+    fin_pitch = fin_yaw = fin_roll
+    fins = (
         fc.fins_deployed
         and fc.dynamic_pressure_pa > FIN_MIN_QBAR_PA
         and fc.axial_airspeed_m_s > FIN_MIN_AXIAL_AIRSPEED_M_S
-    ):
+    )
+    if fins:
         per_rad = fc.dynamic_pressure_pa * model.fin_area_m2 * model.fin_slope_per_rad(fc.mach) * fc.flow_sign
         d = model.fin_x_m - fc.x_cm_m
         per_unit = per_rad * model.fin_max_rad
         # Fin i's column: per_unit (r, -d n_z, d n_y), the moment of its normal force about the centre of mass.
         roll = per_unit * model.fin_r_m
-        B[:, FIN] = (
-            (roll, roll, roll, roll),
-            tuple(per_unit * (-d * n_z) for n_z in _FIN_N_Z),
-            tuple(per_unit * (d * n_y) for n_y in _FIN_N_Y),
-        )
-        available[FIN] = True
+        fin_roll = (roll, roll, roll, roll)
+        fin_pitch = tuple(per_unit * (-d * n_z) for n_z in _FIN_N_Z)
+        fin_yaw = tuple(per_unit * (d * n_y) for n_y in _FIN_N_Y)
+    gas_roll = gas_pitch = gas_yaw = (0.0, 0.0, 0.0, 0.0)
     if fc.cold_gas:
         t = model.gas_thrust_n
         d, r = model.gas_x_m - fc.x_cm_m, model.gas_r_m
-        B[:, 6] = (r * t, -d * t, 0.0)
-        B[:, 7] = (0.0, 0.0, d * t)
-        B[:, 8] = (-r * t, -d * t, 0.0)
-        B[:, 9] = (0.0, 0.0, d * t)
-        available[GAS] = True
+        # Pods 1z, 1y, 2z, 2y.
+        gas_roll = (r * t, 0.0, -r * t, 0.0)
+        gas_pitch = (-d * t, 0.0, -d * t, 0.0)
+        gas_yaw = (0.0, d * t, 0.0, d * t)
+    B = np.array(
+        (
+            (0.0, 0.0, *fin_roll, *gas_roll),
+            (g_pitch, 0.0, *fin_pitch, *gas_pitch),
+            (0.0, g_yaw, *fin_yaw, *gas_yaw),
+        )
+    )
+    available = np.array((gimbal, gimbal, fins, fins, fins, fins, *(bool(fc.cold_gas),) * 4), dtype=bool)
     return Effectiveness(B=B, available=available, rate_per_s=model_rates(model))
 
 
