@@ -225,9 +225,13 @@ class NavLog:
     def __init__(self, decode_truth: Callable[[bytes], TruthSample]) -> None:
         # Flat arrays of doubles, not tuples of float objects: a 600 s flight is 60k rows, ~10 MB this way.
         self._rows = array("d")
-        # HIL truth closes its frame after the cycle: joined on write. Its packets are kept as they came and
-        # decoded then, for the log only (decoding them as they came was 10 us a cycle, 2 % of the FSW's work).
-        self._truth_packets: list[bytes | TruthSample] = []
+        # HIL truth closes its frame after the cycle: joined on write. Its packets are kept as they came, end to
+        # end in one buffer, and decoded then, for the log only (decoding them as they came was 10 us a cycle, 2 %
+        # of the FSW's work; a bytes object per datagram, each cut from the socket's 64 KB read, grew the heap by
+        # 12 MB a flight).
+        self._truth_packets = bytearray()
+        self._truth_ends = array("L")
+        self._truth_samples: list[TruthSample] = []  # truth that came decoded (not alone in its datagram)
         self._decode_truth = decode_truth
 
     def append(self, fsw: FlightSoftware, time_usec: int, exec_s: float) -> None:
@@ -242,7 +246,18 @@ class NavLog:
 
     def add_truth(self, truth: bytes | TruthSample) -> None:
         """One frame's truth: its HIL_STATE_QUATERNION packet as it came, or decoded already."""
-        self._truth_packets.append(truth)
+        if isinstance(truth, bytes):
+            self._truth_packets += truth
+            self._truth_ends.append(len(self._truth_packets))
+        else:
+            self._truth_samples.append(truth)
+
+    def _truths(self) -> Iterator[TruthSample]:
+        start = 0
+        for end in self._truth_ends:
+            yield self._decode_truth(bytes(self._truth_packets[start:end]))
+            start = end
+        yield from self._truth_samples
 
     def write(self, path: Path) -> None:
         table = NumericCsv(self.COLUMNS, precision=9)
@@ -250,13 +265,15 @@ class NavLog:
 
     def _table(self) -> Iterator[tuple[float | int, ...]]:
         missing = (math.nan,) * self.TRUTH
-        truth_at: dict[int, tuple[float, ...]] = {}
-        for packet in self._truth_packets:
-            sample = self._decode_truth(packet) if isinstance(packet, bytes) else packet
-            truth_at[sample.time_usec] = (*sample.pos_ned_m, *sample.q_wxyz)
+        # Doubles in one array and a row index per frame, not a tuple per frame (9 MB more at the peak).
+        values, truth_at = array("d"), {}
+        for sample in self._truths():
+            truth_at[sample.time_usec] = len(values) // self.TRUTH
+            values.extend((*sample.pos_ned_m, *sample.q_wxyz))
         for start in range(0, len(self._rows), self.ROW):
             row = self._rows[start : start + self.ROW]
-            truth = truth_at.get(int(row[0]), missing)
+            at = truth_at.get(int(row[0]))
+            truth = missing if at is None else tuple(values[at * self.TRUTH : (at + 1) * self.TRUTH])
             sig = (math.sqrt(max(variance, 0.0)) for variance in row[13:22])
             yield (int(row[0]), row[1], int(row[2]), *row[3:13], *sig, *truth, row[-1])
 
