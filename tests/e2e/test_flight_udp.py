@@ -131,9 +131,14 @@ def test_pymavlink_ground_station_arms_starts_and_hears_every_mode(tmp_path: Pat
                 modes.append(message.text.split(":")[0])
         plant.wait(5)
         fsw.wait(30)
+        # mavutil counts lost packets by the gaps in each sender's sequence numbers. With every packet numbered
+        # 0, as before the endpoint stepped them, it counted 255 of every 256 lost; loopback loses none, but a
+        # loaded machine may drop a datagram: a percent is the bound.
+        received, lost = gcs.mav_count, gcs.mav_loss
     finally:
         _stop(plant, fsw)
         gcs.close()
+    assert received > 1000 and lost <= 0.01 * (received + lost), (received, lost)
     announced = [m for m in modes if m in p.FlightMode.__members__]
     expected = ["COAST", "FLIP", "AERO_DESCENT", "LANDING_BURN"]
     assert [m for m in announced if m in expected] == expected
