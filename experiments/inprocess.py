@@ -63,12 +63,7 @@ def fly_inprocess(
         truth.append(out.truth)
         for message in encoder.frame_messages(out):
             plant_ep.send(message)
-        while True:
-            heard, due = executive._receive(0.0)  # the executive's own loops take datagrams so
-            if due:
-                executive._finish_frame(lockstep=True)
-            if not heard:
-                break
+        executive.take_frames()
         for message in plant_ep.recv(0.0):
             if message.get_type() == "HIL_ACTUATOR_CONTROLS" and message.time_usec == out.truth.time_usec:
                 controls = p.validate_controls(list(message.controls), ideal_wrench=plant.ideal_wrench)
@@ -88,12 +83,7 @@ def fly_inprocess(
     )
     for message in [*encoder.frame_messages(out), statustext(ended)]:
         plant_ep.send(message)
-    while True:
-        heard, due = executive._receive(0.0)
-        if due:
-            executive._finish_frame(lockstep=True)
-        if not heard:
-            break
+    executive.take_frames()
     executive._linger()
     if out_dir is not None:
         truth.write(out_dir / "truth.csv")

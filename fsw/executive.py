@@ -519,6 +519,16 @@ class Executive:
                 self._plant_ended = text
         return False
 
+    def take_frames(self) -> None:
+        """Handle every datagram the plant has sent, a cycle for each new frame, without waiting: for a caller
+        that steps the plant itself, in the same process (`experiments/inprocess.py`, tests)."""
+        while True:
+            heard, due = self._receive(0.0)
+            if due:
+                self._finish_frame(lockstep=True)
+            if not heard:
+                return
+
     def _decode_truth(self, packet: bytes) -> TruthSample:
         messages = framing.decode_datagram(packet)  # `_receive` kept it only if this takes it
         assert messages is not None and len(messages) == 1

@@ -468,8 +468,8 @@ def test_the_compiled_propagation_is_the_block_form_of_the_error_state_filter(
     assert math.isclose(math.sqrt(sum(c * c for c in ekf.q)), 1.0, abs_tol=1e-15)
 
 
-def _flags_as_numpy_did(P: np.ndarray, radar_recent: bool, glitch: bool, bad: bool) -> int:
-    """The flags as first written, on numpy (the reference for the float version)."""
+def _covariance_flags_as_numpy_did(P: np.ndarray) -> int:
+    """The flags the covariance sets, as first written on numpy (the reference for the float version)."""
     flags = 0
     if float(np.max(np.diag(P)[6:9])) < math.radians(3.0) ** 2:
         flags |= EST_ATTITUDE
@@ -477,17 +477,10 @@ def _flags_as_numpy_did(P: np.ndarray, radar_recent: bool, glitch: bool, bad: bo
         flags |= EST_VELOCITY_HORIZ
     if P[5, 5] < 1.0:
         flags |= EST_VELOCITY_VERT
-    h, v = math.sqrt(max(P[0, 0], P[1, 1])), math.sqrt(P[2, 2])
-    if h < 10.0:
+    if math.sqrt(max(P[0, 0], P[1, 1])) < 10.0:
         flags |= EST_POS_HORIZ_ABS
-    if v < 10.0:
+    if math.sqrt(P[2, 2]) < 10.0:
         flags |= EST_POS_VERT_ABS
-    if radar_recent:
-        flags |= EST_POS_VERT_AGL
-    if glitch:
-        flags |= EST_GPS_GLITCH
-    if bad:
-        flags |= EST_ACCEL_ERROR
     return flags
 
 
@@ -509,4 +502,5 @@ def test_the_health_flags_are_the_numpy_ones(diagonal: list[float], radar: bool,
     ekf.P = np.diag(diagonal)
     ekf._gps_rejected_since = 1.0 if glitch else None
     ekf.stats.bad_frames = 1 if bad else 0
-    assert ekf.flags(radar) == _flags_as_numpy_did(ekf.P, radar, glitch, bad)
+    others = (EST_POS_VERT_AGL if radar else 0) | (EST_GPS_GLITCH if glitch else 0) | (EST_ACCEL_ERROR if bad else 0)
+    assert ekf.flags(radar) == _covariance_flags_as_numpy_did(ekf.P) | others

@@ -4,13 +4,14 @@ guidance ahead, the impact prediction and the 10 Hz landing plan), whose results
 from __future__ import annotations
 
 import csv
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import pytest
 
 from booster import protocol as p
 from booster.link import MavEndpoint, MemoryTransport
+from booster.mission import Mission
 from fsw.executive import Executive, ExecutiveTiming, Task
 from fsw.params import ParamStore
 from fsw.thesis_pitch import build_flight_software
@@ -31,19 +32,36 @@ def _recorded(task: Task, events: list[str]) -> Task:
     return replace(task, run=run)
 
 
+@dataclass
+class Rig:
+    """A plant and an executive in one process over in-memory transports, the plant stepped by the test."""
+
+    mission: Mission
+    plant: Plant
+    encoder: HilEncoder
+    executive: Executive
+    plant_ep: MavEndpoint
+    gcs_side: MemoryTransport
+
+    @classmethod
+    def build(cls, mission: Mission) -> Rig:
+        plant_side, fsw_side = MemoryTransport.pair()
+        fsw_gcs, gcs_side = MemoryTransport.pair()
+        executive = Executive(
+            build_flight_software(mission, ParamStore(dict(mission.fsw.parameters))),
+            MavEndpoint(fsw_side, p.SYSID_VEHICLE, p.COMPID_AUTOPILOT),
+            MavEndpoint(fsw_gcs, p.SYSID_VEHICLE, p.COMPID_AUTOPILOT),
+            pace_standby=False,
+            timing=ExecutiveTiming(linger_s=0.0),
+        )
+        encoder = HilEncoder(mission.sensors.reference, mission.environment.earth_radius_m)
+        plant_ep = MavEndpoint(plant_side, p.SYSID_PLANT, p.COMPID_PLANT)
+        return cls(mission, Plant(mission, 1), encoder, executive, plant_ep, gcs_side)
+
+
 def test_background_tasks_run_after_the_answer_and_at_their_divider() -> None:
-    mission = make_mission("terminal_descent")
-    plant = Plant(mission, 1)
-    encoder = HilEncoder(mission.sensors.reference, mission.environment.earth_radius_m)
-    plant_side, fsw_side = MemoryTransport.pair()
-    _, fsw_gcs = MemoryTransport.pair()
-    executive = Executive(
-        build_flight_software(mission, ParamStore(dict(mission.fsw.parameters))),
-        MavEndpoint(fsw_side, p.SYSID_VEHICLE, p.COMPID_AUTOPILOT),
-        MavEndpoint(fsw_gcs, p.SYSID_VEHICLE, p.COMPID_AUTOPILOT),
-        pace_standby=False,
-        timing=ExecutiveTiming(linger_s=0.0),
-    )
+    rig = Rig.build(make_mission("terminal_descent"))
+    plant, encoder, executive, plant_ep = rig.plant, rig.encoder, rig.executive, rig.plant_ep
     events: list[str] = []
     executive.tasks = tuple(_recorded(task, events) for task in executive.tasks)
     send = executive.plant.send_bytes
@@ -53,16 +71,12 @@ def test_background_tasks_run_after_the_answer_and_at_their_divider() -> None:
         send(data)
 
     executive.plant.send_bytes = answer  # type: ignore[method-assign]
-    plant_ep = MavEndpoint(plant_side, p.SYSID_PLANT, p.COMPID_PLANT)
     frames = []
     for _ in range(11):
         events.clear()
         for message in encoder.frame_messages(plant.observe()):
             plant_ep.send(message)
-        while messages := executive.plant.recv(0.0):
-            for message in messages:
-                if executive._route(message):
-                    executive._finish_frame(lockstep=True)
+        executive.take_frames()
         frames.append(list(events))
         plant.advance(None)
     # The plan's divider is 10: it runs in cycles 0 and 10, the prediction and the guidance ahead in every one.
@@ -145,31 +159,15 @@ def test_each_frames_truth_packet_is_kept_as_it_came_and_joined_to_its_row_in_th
     """Sent as the HIL server sends a frame (the sensors in one datagram, the truth alone in the next), the
     truth is kept undecoded and decoded when nav.csv is written: each row gets its own frame's truth, to the
     wire's precision (1e-7 deg of latitude and longitude is about a centimetre; altitude in millimetres)."""
-    mission = make_mission("terminal_descent", fsw__parameters={"SEQ_AUTOSTART_S": 0.5})
-    plant = Plant(mission, 1)
-    encoder = HilEncoder(mission.sensors.reference, mission.environment.earth_radius_m)
-    plant_side, fsw_side = MemoryTransport.pair()
-    _, fsw_gcs = MemoryTransport.pair()
-    executive = Executive(
-        build_flight_software(mission, ParamStore(dict(mission.fsw.parameters))),
-        MavEndpoint(fsw_side, p.SYSID_VEHICLE, p.COMPID_AUTOPILOT),
-        MavEndpoint(fsw_gcs, p.SYSID_VEHICLE, p.COMPID_AUTOPILOT),
-        pace_standby=False,
-        timing=ExecutiveTiming(linger_s=0.0),
-    )
-    plant_ep = MavEndpoint(plant_side, p.SYSID_PLANT, p.COMPID_PLANT)
+    rig = Rig.build(make_mission("terminal_descent", fsw__parameters={"SEQ_AUTOSTART_S": 0.5}))
+    plant, encoder, executive, plant_ep = rig.plant, rig.encoder, rig.executive, rig.plant_ep
     truths = {}
     for _ in range(150):
         out = plant.observe()
         plant_ep.send_bytes(b"".join(plant_ep.pack(m) for m in encoder.sensor_messages(out)))
         plant_ep.send(encoder.hil_state_quaternion(out.truth))
         truths[out.truth.time_usec] = out.truth.state
-        while True:
-            heard, due = executive._receive(0.0)
-            if due:
-                executive._finish_frame(lockstep=True)
-            if not heard:
-                break
+        executive.take_frames()
         command = None
         while answers := plant_ep.recv(0.0):  # taken as the HIL server takes them: the stage moves
             for message in answers:
@@ -195,30 +193,14 @@ def test_each_frames_truth_packet_is_kept_as_it_came_and_joined_to_its_row_in_th
 def test_the_telemetry_goes_out_in_its_slots_off_the_frame_of_the_gps_update_and_the_landing_plan() -> None:
     """The 10 Hz streams in frame 3 of every ten, the 5 Hz bulk (named values, global position) in frame 6 of
     every twenty; frame 0 carries the GPS update and the landing plan."""
-    mission = make_mission("terminal_descent")
-    plant = Plant(mission, 1)
-    encoder = HilEncoder(mission.sensors.reference, mission.environment.earth_radius_m)
-    plant_side, fsw_side = MemoryTransport.pair()
-    fsw_gcs, gcs_side = MemoryTransport.pair()
-    executive = Executive(
-        build_flight_software(mission, ParamStore(dict(mission.fsw.parameters))),
-        MavEndpoint(fsw_side, p.SYSID_VEHICLE, p.COMPID_AUTOPILOT),
-        MavEndpoint(fsw_gcs, p.SYSID_VEHICLE, p.COMPID_AUTOPILOT),
-        pace_standby=False,
-        timing=ExecutiveTiming(linger_s=0.0),
-    )
-    plant_ep = MavEndpoint(plant_side, p.SYSID_PLANT, p.COMPID_PLANT)
+    rig = Rig.build(make_mission("terminal_descent"))
+    plant, encoder, executive, plant_ep, gcs_side = rig.plant, rig.encoder, rig.executive, rig.plant_ep, rig.gcs_side
     gcs = MavEndpoint(gcs_side, p.SYSID_GCS, p.COMPID_GCS)
     frames_of: dict[str, list[int]] = {}
     for frame in range(45):
         for message in encoder.frame_messages(plant.observe()):
             plant_ep.send(message)
-        while True:
-            heard, due = executive._receive(0.0)
-            if due:
-                executive._finish_frame(lockstep=True)
-            if not heard:
-                break
+        executive.take_frames()
         while (data := gcs_side.recv(0.0)) is not None:
             for message in gcs.parse(data):
                 frames_of.setdefault(message.get_type(), []).append(frame)
