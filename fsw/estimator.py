@@ -30,11 +30,12 @@ def _gps_jacobian() -> np.ndarray:
     H = np.zeros((6, N_ERR))
     H[0:3, DP] = np.eye(3)
     H[3:6, DV] = np.eye(3)
-    H.flags.writeable = False  # one for every update
     return H
 
 
-_H_GPS = _gps_jacobian()  # GPS measures position and velocity
+# GPS measures position and velocity; one matrix for every update, never written. (Not flagged read-only: the
+# compiled correction would then need a second specialisation, loaded or compiled in flight at the first fix.)
+_H_GPS = _gps_jacobian()
 CHI2_999 = {1: 10.83, 3: 16.27, 6: 22.46}  # chi-square 99.9 % points per degrees of freedom
 HISTORY_S = 1.0
 BARO_FALLBACK_AFTER_S = 1.0  # the barometer is used only when GPS has been out this long

@@ -47,7 +47,7 @@ _TRUTH_MSG_ID = mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION
 # The telemetry's slots, in frames into each 100 ms: off frame 0, where the GPS update (the plant's fixes come
 # every tenth frame) and the 10 Hz landing plan already load the cycle, and the 5 Hz bulk (twenty named values)
 # apart from the 10 Hz streams. Each group's burst then fits in the slack the plant's step leaves a frame; all
-# in frame 0, they delayed the next frame's answer by 0.3-0.5 ms (0.6 s of a lockstep flight's 14).
+# in frame 0, they delayed the next frame's answer (0.1-0.6 s of a lockstep flight's 14-16 s of wall time).
 TELEMETRY_SLOT_FRAMES = 3
 TELEMETRY_BULK_SLOT_FRAMES = {"NAMED_VALUE_FLOAT": 6, "GLOBAL_POSITION_INT": 6}
 log = logging.getLogger("booster.fsw")
@@ -226,9 +226,9 @@ class NavLog:
         # Flat arrays of doubles, not tuples of float objects: a 600 s flight is 60k rows, ~10 MB this way.
         self._rows = array("d")
         # HIL truth closes its frame after the cycle: joined on write. Its packets are kept as they came, end to
-        # end in one buffer, and decoded then, for the log only (decoding them as they came was 10 us a cycle, 2 %
-        # of the FSW's work; a bytes object per datagram, each cut from the socket's 64 KB read, grew the heap by
-        # 12 MB a flight).
+        # end in one buffer, and decoded then, for the log only (decoding them as they came was 10 us a cycle; kept
+        # as a bytes object each, with a tuple per row on write, they raised the FSW's peak RSS from 181 to 194 MB,
+        # this way 186).
         self._truth_packets = bytearray()
         self._truth_ends = array("L")
         self._truth_samples: list[TruthSample] = []  # truth that came decoded (not alone in its datagram)
@@ -265,7 +265,7 @@ class NavLog:
 
     def _table(self) -> Iterator[tuple[float | int, ...]]:
         missing = (math.nan,) * self.TRUTH
-        # Doubles in one array and a row index per frame, not a tuple per frame (9 MB more at the peak).
+        # Doubles in one array and a row index per frame, not a tuple per frame (part of the 194 MB above).
         values, truth_at = array("d"), {}
         for sample in self._truths():
             truth_at[sample.time_usec] = len(values) // self.TRUTH

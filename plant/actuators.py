@@ -82,7 +82,7 @@ class ActuatorState:
 
     def snapshot(self) -> ActuatorState:
         """A copy that the state's own later steps leave alone (its lists copied too): the truth log keeps one a
-        frame. (`dataclasses.replace` took 10 us of each frame for the same.)"""
+        frame. (`dataclasses.replace` took 4.0 us for the same, this 0.55.)"""
         return ActuatorState(
             self.throttle,
             self.engines_lit,
