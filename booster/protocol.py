@@ -143,6 +143,9 @@ _LIMITS_WRENCH: Final = tuple(
 )
 
 
+_ENGINES: Final = int(Channel.ENGINES)
+
+
 class ActuatorValueError(ValueError):
     """An actuator command that must not be integrated: names the channel and the value."""
 
@@ -151,25 +154,29 @@ def validate_controls(controls: tuple[float, ...] | list[float], *, ideal_wrench
     """Check a HIL_ACTUATOR_CONTROLS vector; raise `ActuatorValueError` naming the first bad channel."""
     if len(controls) != N_CHANNELS:
         raise ActuatorValueError(f"HIL_ACTUATOR_CONTROLS.controls has {len(controls)} values, expected {N_CHANNELS}")
-    values = [float(v) for v in controls]
+    values = list(map(float, controls))
     table = _LIMITS_WRENCH if ideal_wrench else _LIMITS_FULL
-    for index, value in enumerate(values):
-        name, low, high = table[index]
-        # One comparison chain per channel: NaN fails it, so only the failing channel pays for the details.
-        if low <= value <= high:
-            continue
+    # One comparison chain per channel (NaN fails it): only a vector that fails pays for finding out why. It is
+    # on the lockstep's critical path, once a frame.
+    for value, (_, low, high) in zip(values, table, strict=True):
+        if not low <= value <= high:
+            _raise_first_bad(values, table)
+    engines = values[_ENGINES]
+    if not ideal_wrench and engines not in ENGINE_COUNTS:
+        raise ActuatorValueError(
+            f"HIL_ACTUATOR_CONTROLS.controls[{_ENGINES}] (ENGINES) = {engines}, allowed {ENGINE_COUNTS}"
+        )
+    return values
+
+
+def _raise_first_bad(values: list[float], table: tuple[tuple[str, float, float], ...]) -> None:
+    for index, (value, (name, low, high)) in enumerate(zip(values, table, strict=True)):
         if not math.isfinite(value):
             raise ActuatorValueError(f"HIL_ACTUATOR_CONTROLS.controls[{index}] ({name}) is not finite ({value})")
         if not low <= value <= high:
             raise ActuatorValueError(
                 f"HIL_ACTUATOR_CONTROLS.controls[{index}] ({name}) = {value} outside [{low}, {high}]"
             )
-    engines = values[Channel.ENGINES]
-    if not ideal_wrench and engines not in ENGINE_COUNTS:
-        raise ActuatorValueError(
-            f"HIL_ACTUATOR_CONTROLS.controls[{int(Channel.ENGINES)}] (ENGINES) = {engines}, allowed {ENGINE_COUNTS}"
-        )
-    return values
 
 
 # --- ground link: default telemetry rates (Hz); SET_MESSAGE_INTERVAL changes them at run time -------------

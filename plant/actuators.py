@@ -11,6 +11,14 @@ from dataclasses import dataclass, field
 from booster.mission import Vehicle
 from booster.protocol import COLD_GAS_CHANNELS, FIN_CHANNELS, SWITCH_ON, Channel, ChannelScaling
 
+# The channels as plain ints (indexing with the IntEnum calls its __index__): read once a frame, on the
+# lockstep's critical path.
+_THROTTLE, _GIMBAL_PITCH, _GIMBAL_YAW = int(Channel.THROTTLE), int(Channel.GIMBAL_PITCH), int(Channel.GIMBAL_YAW)
+_ENGINES, _FINS_DEPLOY = int(Channel.ENGINES), int(Channel.FINS_DEPLOY)
+_LEGS_DEPLOY, _SEPARATION = int(Channel.LEGS_DEPLOY), int(Channel.SEPARATION)
+_FINS = tuple(int(c) for c in FIN_CHANNELS)
+_COLD_GAS = tuple(int(c) for c in COLD_GAS_CHANNELS)
+
 
 @dataclass(frozen=True, slots=True)
 class ActuatorCommand:
@@ -29,25 +37,33 @@ class ActuatorCommand:
 
     @staticmethod
     def from_controls(controls: list[float], scaling: ChannelScaling, ideal_wrench: bool) -> ActuatorCommand:
-        wrench = (
-            (controls[0], controls[1], controls[2], controls[3], controls[4], controls[5])
-            if ideal_wrench
-            else (0.0,) * 6
-        )
-        f = (0.0, 0.0, 0.0, 0.0) if ideal_wrench else tuple(controls[c] * scaling.fin_max_rad for c in FIN_CHANNELS)
-        g1z, g1y, g2z, g2y = (0.0, 0.0, 0.0, 0.0) if ideal_wrench else (controls[c] for c in COLD_GAS_CHANNELS)
-        gas = (g1z, g1y, g2z, g2y)
+        if ideal_wrench:
+            return ActuatorCommand(
+                throttle=0.0,
+                gimbal_pitch_rad=0.0,
+                gimbal_yaw_rad=0.0,
+                fins_rad=(0.0, 0.0, 0.0, 0.0),
+                cold_gas=(0.0, 0.0, 0.0, 0.0),
+                engines=round(controls[_ENGINES]),
+                fins_deploy=controls[_FINS_DEPLOY] > SWITCH_ON,
+                legs_deploy=controls[_LEGS_DEPLOY] > SWITCH_ON,
+                separate=controls[_SEPARATION] > SWITCH_ON,
+                wrench=(controls[0], controls[1], controls[2], controls[3], controls[4], controls[5]),
+            )
+        fin, gimbal = scaling.fin_max_rad, scaling.gimbal_max_rad
+        f1, f2, f3, f4 = _FINS
+        g1, g2, g3, g4 = _COLD_GAS
         return ActuatorCommand(
-            throttle=0.0 if ideal_wrench else controls[Channel.THROTTLE],
-            gimbal_pitch_rad=0.0 if ideal_wrench else controls[Channel.GIMBAL_PITCH] * scaling.gimbal_max_rad,
-            gimbal_yaw_rad=0.0 if ideal_wrench else controls[Channel.GIMBAL_YAW] * scaling.gimbal_max_rad,
-            fins_rad=(f[0], f[1], f[2], f[3]),
-            cold_gas=gas,
-            engines=round(controls[Channel.ENGINES]),
-            fins_deploy=controls[Channel.FINS_DEPLOY] > SWITCH_ON,
-            legs_deploy=controls[Channel.LEGS_DEPLOY] > SWITCH_ON,
-            separate=controls[Channel.SEPARATION] > SWITCH_ON,
-            wrench=wrench,
+            throttle=controls[_THROTTLE],
+            gimbal_pitch_rad=controls[_GIMBAL_PITCH] * gimbal,
+            gimbal_yaw_rad=controls[_GIMBAL_YAW] * gimbal,
+            fins_rad=(controls[f1] * fin, controls[f2] * fin, controls[f3] * fin, controls[f4] * fin),
+            cold_gas=(controls[g1], controls[g2], controls[g3], controls[g4]),
+            engines=round(controls[_ENGINES]),
+            fins_deploy=controls[_FINS_DEPLOY] > SWITCH_ON,
+            legs_deploy=controls[_LEGS_DEPLOY] > SWITCH_ON,
+            separate=controls[_SEPARATION] > SWITCH_ON,
+            wrench=(0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
         )
 
 
