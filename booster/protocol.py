@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from enum import IntEnum
-from typing import Final
+from typing import Final, NoReturn
 
 # --- ports (UDP, loopback by default) -------------------------------------------------------------------
 PLANT_PORT: Final = 4560  # PX4's simulator port: the plant listens, the FSW connects
@@ -169,7 +169,7 @@ def validate_controls(controls: tuple[float, ...] | list[float], *, ideal_wrench
     return values
 
 
-def _raise_first_bad(values: list[float], table: tuple[tuple[str, float, float], ...]) -> None:
+def _raise_first_bad(values: list[float], table: tuple[tuple[str, float, float], ...]) -> NoReturn:
     for index, (value, (name, low, high)) in enumerate(zip(values, table, strict=True)):
         if not math.isfinite(value):
             raise ActuatorValueError(f"HIL_ACTUATOR_CONTROLS.controls[{index}] ({name}) is not finite ({value})")
@@ -177,6 +177,7 @@ def _raise_first_bad(values: list[float], table: tuple[tuple[str, float, float],
             raise ActuatorValueError(
                 f"HIL_ACTUATOR_CONTROLS.controls[{index}] ({name}) = {value} outside [{low}, {high}]"
             )
+    raise AssertionError("called with a vector whose every channel is within its range")
 
 
 # --- ground link: default telemetry rates (Hz); SET_MESSAGE_INTERVAL changes them at run time -------------
