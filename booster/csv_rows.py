@@ -8,8 +8,9 @@ from __future__ import annotations
 
 import csv
 import io
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
+from typing import TextIO
 
 _LINE_END = "\r\n"  # csv.writer's default (excel) dialect
 
@@ -51,3 +52,12 @@ class NumericCsv:
         with path.open("w", newline="", encoding="utf-8") as handle:
             csv.writer(handle).writerow(self.columns)
             handle.writelines(lines)
+
+
+def complete_rows(handle: TextIO) -> Iterator[dict[str, str]]:
+    """The rows of a table with a value under each of its header's columns, as `csv.DictReader` reads them. A
+    row cut short (a process stopped while it wrote it) or with fields past the header is left out: what reads
+    a run's tables reports on the whole rows instead of failing on the damaged one."""
+    for row in csv.DictReader(handle):
+        if None not in row and None not in row.values():
+            yield row

@@ -236,13 +236,21 @@ class NavLog:
 
     def append(self, fsw: FlightSoftware, time_usec: int, exec_s: float) -> None:
         # Every cycle, so no numpy on 3-vectors here: the variances go in, their roots come out in `write`.
-        ekf, rows = fsw.ekf, self._rows
-        rows.extend((time_usec, fsw.t_s, int(fsw.sequencer.mode)))
-        rows.extend(ekf.p.tolist())
-        rows.extend(ekf.v.tolist())
-        rows.extend(ekf.q)
-        rows.extend(ekf.P.diagonal()[:9].tolist())
-        rows.append(exec_s * 1e3)
+        # The row goes in with one extend: Ctrl-C raises between bytecodes, and a row added in parts could be
+        # cut short by it, which left nav.csv a last row of missing fields (and the launcher's report unwritten).
+        ekf = fsw.ekf
+        self._rows.extend(
+            (
+                time_usec,
+                fsw.t_s,
+                int(fsw.sequencer.mode),
+                *ekf.p.tolist(),
+                *ekf.v.tolist(),
+                *ekf.q,
+                *ekf.P.diagonal()[:9].tolist(),
+                exec_s * 1e3,
+            )
+        )
 
     def add_truth(self, truth: bytes | TruthSample) -> None:
         """One frame's truth: its HIL_STATE_QUATERNION packet as it came, or decoded already."""

@@ -5,12 +5,13 @@ Post-flight scoring only: the ground station may read the plant's truth file, th
 
 from __future__ import annotations
 
-import csv
 import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from booster.csv_rows import complete_rows
 
 SIGMA_COLUMNS = ("sig_n_m", "sig_e_m", "sig_d_m", "sig_vn_m_s", "sig_ve_m_s", "sig_vd_m_s")
 
@@ -26,9 +27,9 @@ class NavErrors:
 
 def nav_errors(nav_csv: Path, truth_csv: Path) -> NavErrors:
     with nav_csv.open() as handle:
-        nav = {int(r["time_usec"]): r for r in csv.DictReader(handle)}
+        nav = {int(r["time_usec"]): r for r in complete_rows(handle)}
     with truth_csv.open() as handle:
-        truth = {int(r["time_usec"]): r for r in csv.DictReader(handle)}
+        truth = {int(r["time_usec"]): r for r in complete_rows(handle)}
     pos, vel, att, nees = [], [], [], []
     for key, row in nav.items():
         t = truth.get(key)

@@ -9,7 +9,6 @@ tracking from the telemetry the ground station received; loop and solver timing 
 
 from __future__ import annotations
 
-import csv
 import json
 import math
 import os
@@ -20,6 +19,7 @@ from typing import Any, Final
 
 import numpy as np
 
+from booster.csv_rows import complete_rows
 from groundstation.nav_check import nav_errors
 from groundstation.telemetry import FlightState
 
@@ -72,7 +72,7 @@ def truth_columns(path: Path, names: tuple[str, ...]) -> dict[str, np.ndarray] |
     """Columns of truth.csv as arrays, or None when the file is missing or has no rows."""
     try:
         with path.open(encoding="utf-8") as handle:
-            rows = list(csv.DictReader(handle))
+            rows = list(complete_rows(handle))
     except OSError:
         return None
     if not rows:

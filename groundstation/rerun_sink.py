@@ -9,7 +9,6 @@ Frames: the world is NED (rerun's FRD view coordinates), the booster's body fram
 
 from __future__ import annotations
 
-import csv
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,6 +17,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from booster.csv_rows import complete_rows
 from booster.link import MavMessage, mavlink
 from booster.mission import Mission
 from groundstation.telemetry import Event, FlightState, ModeChange, Text, series_of, vehicle_time_s
@@ -241,7 +241,7 @@ class RerunSink:
         """The plant's truth.csv: the true trajectory and the true altitude, speeds, pitch, Mach and dynamic
         pressure beside the estimates. Returns the rows logged."""
         with truth_csv.open(encoding="utf-8") as handle:
-            rows = list(csv.DictReader(handle))
+            rows = list(complete_rows(handle))
         if not rows:
             return 0
         t = np.array([int(r["time_usec"]) for r in rows], dtype=np.float64) * 1e-6

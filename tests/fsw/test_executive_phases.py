@@ -210,3 +210,32 @@ def test_the_telemetry_goes_out_in_its_slots_off_the_frame_of_the_gps_update_and
     assert frames_of["HEARTBEAT"] == [3]
     assert frames_of["GLOBAL_POSITION_INT"] == [6, 26]
     assert sorted(set(frames_of["NAMED_VALUE_FLOAT"])) == [6, 26]
+
+
+class _InterruptedCovariance:
+    """Stands for the covariance while a Ctrl-C arrives: reading its diagonal raises KeyboardInterrupt."""
+
+    def diagonal(self) -> None:
+        raise KeyboardInterrupt
+
+
+def test_a_ctrl_c_while_a_nav_log_row_is_made_leaves_only_whole_rows(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """nav.csv is written on the way out of a Ctrl-C, which may have come in the middle of a cycle's row: a
+    row added in parts was left short, and the file's last row then lacked columns."""
+    rig = Rig.build(make_mission("terminal_descent"))
+    fsw, log = rig.executive.fsw, rig.executive.nav_log
+    log.append(fsw, 10_000, 2e-4)
+    covariance = fsw.ekf.P
+    monkeypatch.setattr(fsw.ekf, "P", _InterruptedCovariance())
+    with pytest.raises(KeyboardInterrupt):
+        log.append(fsw, 20_000, 2e-4)
+    monkeypatch.setattr(fsw.ekf, "P", covariance)
+    log.append(fsw, 30_000, 2e-4)
+    log.write(tmp_path / "nav.csv")
+    with (tmp_path / "nav.csv").open(newline="") as handle:
+        header, *rows = list(csv.reader(handle))
+    assert [int(row[0]) for row in rows] == [10_000, 30_000]
+    assert all(len(row) == len(header) for row in rows)
+    assert rows[1][header.index("exec_ms")] == "0.2"
