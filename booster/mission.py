@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 PositiveFloat = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
 NonNegFloat = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
@@ -185,10 +185,23 @@ class WindPoint(_Model):
 
 
 class Turbulence(_Model):
-    """Dryden, MIL-F-8785C. w20_m_s: wind at 20 ft (light 7.7, moderate 15.4, severe 23.1 m/s)."""
+    """Dryden, MIL-F-8785C. w20_m_s is the mean wind 20 ft above the ground, which sets the low-altitude
+    intensity (the standard's light, moderate and severe are the turbulence of a 7.7, 15.4 and 23.1 m/s wind):
+    a number, 0 for no turbulence anywhere, or `steady` for the speed of this seed's steady wind profile at
+    20 ft, so that the gusts at the deck belong to the wind that blows there."""
 
-    w20_m_s: NonNegFloat = 0.0
+    w20_m_s: NonNegFloat | Literal["steady"] = 0.0
     probability_of_exceedance: Annotated[float, Field(ge=1e-6, le=0.2)] = 1e-3
+
+    @field_validator("w20_m_s", mode="before")
+    @classmethod
+    def _number_or_steady(cls, value: Any) -> Any:
+        # One message for the two forms, not one per member of the union.
+        if value == "steady" or (
+            isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value) and value >= 0.0
+        ):
+            return value
+        raise ValueError("expected a wind speed in m/s (finite, >= 0) or 'steady'")
 
 
 class Gust(_Model):

@@ -1,5 +1,5 @@
 # The main mission: a Falcon 9 first stage after MECO and separation at 80 km, recovered on a drone ship
-# downrange. Full actuators with public limits, steady wind plus moderate Dryden turbulence, sensor noise.
+# downrange. Full actuators with public limits, steady wind with its Dryden turbulence, sensor noise.
 # One Merlin at the 40 % throttle floor (342 kN) exceeds the weight of the near-empty stage (~26 t, 255 kN):
 # it cannot hover, the landing burn must reach zero speed at the deck.
 name: f9_downrange
@@ -80,7 +80,10 @@ environment:
     - {alt_m: 20000, speed_m_s: 8, from_direction_deg: 270}
     - {alt_m: 40000, speed_m_s: 3, from_direction_deg: 270}
   turbulence:
-    w20_m_s: 15.4              # MIL-F-8785C moderate: W20 = 30 kt
+    # MIL-F-8785C's W20 is the mean wind 20 ft up: the turbulence of this seed's steady wind there (about 4 m/s,
+    # under the standard's "light"). "Moderate", W20 = 15.4 m/s (30 kt), is the gusts of a 30-kt surface wind:
+    # over a 4 m/s one it gave 11-12 m/s at the deck (--set environment.turbulence.w20_m_s=15.4 flies it).
+    w20_m_s: steady
     probability_of_exceedance: 1.0e-3
 
 sensors:

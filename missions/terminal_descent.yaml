@@ -77,7 +77,10 @@ environment:
     - {alt_m: 20000, speed_m_s: 8, from_direction_deg: 270}
     - {alt_m: 40000, speed_m_s: 3, from_direction_deg: 270}
   turbulence:
-    w20_m_s: 15.4              # MIL-F-8785C moderate: W20 = 30 kt
+    # MIL-F-8785C's W20 is the mean wind 20 ft up: the turbulence of this seed's steady wind there (about 4 m/s,
+    # under the standard's "light"). "Moderate", W20 = 15.4 m/s (30 kt), is the gusts of a 30-kt surface wind:
+    # over a 4 m/s one it gave 11-12 m/s at the deck (--set environment.turbulence.w20_m_s=15.4 flies it).
+    w20_m_s: steady
     probability_of_exceedance: 1.0e-3
 
 sensors:

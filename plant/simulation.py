@@ -21,7 +21,14 @@ from plant.dynamics import Loads, RigidBodyModel, StepInputs, rk4_step
 from plant.initial_state import initial_state
 from plant.sensors import SensorFrame, SensorSuite, SensorTruth
 from plant.touchdown import Touchdown, classify, lowest_point_alt_m
-from plant.wind import DiscreteGust, DrydenTurbulence, SteadyWind, WindProfilePoint, gust_velocity_ned_m_s
+from plant.wind import (
+    W20_HEIGHT_M,
+    DiscreteGust,
+    DrydenTurbulence,
+    SteadyWind,
+    WindProfilePoint,
+    gust_velocity_ned_m_s,
+)
 
 _CONTACT_BISECTIONS = 14  # locates the contact instant to dt / 2^14 (well under a microsecond at 1 kHz)
 
@@ -76,14 +83,15 @@ class Plant:
         self._steady_wind = SteadyWind(
             [WindProfilePoint(p.alt_m, p.speed_m_s, p.from_direction_deg) for p in dispersed.wind_profile]
         )
+        self.w20_m_s = self._resolve_w20_m_s(env.turbulence.w20_m_s)
         self._turbulence = (
             DrydenTurbulence(
-                w20_m_s=env.turbulence.w20_m_s,
+                w20_m_s=self.w20_m_s,
                 dt_s=self.dt_s,
                 rng=turbulence_rng,
                 probability_of_exceedance=env.turbulence.probability_of_exceedance,
             )
-            if env.turbulence.w20_m_s > 0.0
+            if env.turbulence.w20_m_s != 0.0
             else None
         )
         self._gusts = tuple(DiscreteGust(g.start_time_s, g.length_m, g.amplitude_ned_m_s) for g in env.gusts)
@@ -106,6 +114,13 @@ class Plant:
         self._reach_m = mission.vehicle.length_m + max(legs.footprint_radius_m, legs.stowed_radius_m)
 
     # --- wind and inputs ---------------------------------------------------------------------------------
+    def _resolve_w20_m_s(self, setting: float | str) -> float:
+        """The turbulence's W20: the mission's number, or this seed's steady wind at 20 ft."""
+        if setting == "steady":
+            wn, we, _ = self._steady_wind.velocity_ned_m_s(W20_HEIGHT_M)
+            return math.hypot(wn, we)
+        return float(setting)
+
     def _wind_at(self, y: list[float], t_s: float) -> tuple[float, float, float]:
         alt = -y[dx.POS_D]
         wn, we, wd = self._steady_wind.velocity_ned_m_s(alt)

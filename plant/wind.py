@@ -30,6 +30,7 @@ _KT_M_S = 1852.0 / 3600.0  # exact, international knot
 W20_LIGHT_M_S = 15.0 * _KT_M_S
 W20_MODERATE_M_S = 30.0 * _KT_M_S
 W20_SEVERE_M_S = 45.0 * _KT_M_S
+W20_HEIGHT_M = 20.0 * _FT_M  # W20 is the mean wind at this height
 
 
 # ---------------------------------------------------------------------------------------------
@@ -230,9 +231,10 @@ class DrydenTurbulence:
     rotated by the heading into NED.
 
     ``alt_m`` is height above ground (the low-altitude model is defined in terms of it).
-    ``w20_m_s == 0`` switches turbulence off at every altitude. Note that this departs from
-    8785C, whose high-altitude intensity depends only on the probability of exceedance, not on
-    W20: any ``w20_m_s > 0`` gives the table's intensities above 2000 ft.
+    W20 is the mean wind 20 ft above the ground, and sets only the low-altitude intensity: as in
+    8785C, the intensity above 2000 ft depends on the probability of exceedance alone, so a calm
+    surface (``w20_m_s == 0``) still has the table's turbulence aloft. No turbulence at all is
+    the caller's choice of not stepping one (the plant's, for a mission ``w20_m_s`` of 0).
 
     The generator is drawn from in blocks of 5 * 1024 normals, so sharing it with other
     consumers interleaves their draws at block granularity, not per step.
@@ -335,8 +337,6 @@ class DrydenTurbulence:
 
     def intensities_m_s(self, alt_m: float) -> tuple[float, float, float]:
         """(sigma_u, sigma_v, sigma_w) in m/s at height ``alt_m``."""
-        if self._w20_m_s == 0.0:
-            return (0.0, 0.0, 0.0)  # the documented "turbulence off" switch
         h = max(alt_m / _FT_M, _H_MIN_FT)
         if h < _H_LOW_FT:
             sigma_w = 0.1 * self._w20_m_s

@@ -10,6 +10,8 @@ import scipy.linalg
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from booster.mission import MissionError
+from plant.simulation import Plant
 from plant.wind import (
     W20_LIGHT_M_S,
     DiscreteGust,
@@ -20,6 +22,7 @@ from plant.wind import (
     _second_order_coefficients,
     gust_velocity_ned_m_s,
 )
+from tests.conftest import make_mission
 
 FT = 0.3048
 SQRT3 = math.sqrt(3.0)
@@ -346,7 +349,7 @@ def test_heading_east_puts_u_east() -> None:
 
 @given(
     inputs=st.lists(
-        st.tuples(st.floats(-100.0, 40000.0), st.floats(0.0, 3000.0), st.floats(-7.0, 7.0)),
+        st.tuples(st.floats(-100.0, 999.0 * FT), st.floats(0.0, 3000.0), st.floats(-7.0, 7.0)),
         min_size=1,
         max_size=40,
     ),
@@ -354,10 +357,21 @@ def test_heading_east_puts_u_east() -> None:
     p=st.floats(1e-6, 0.2),
 )
 @settings(max_examples=50)
-def test_zero_w20_gives_exactly_zero(inputs: list[tuple[float, float, float]], seed: int, p: float) -> None:
+def test_a_calm_surface_has_no_turbulence_below_1000_ft(
+    inputs: list[tuple[float, float, float]], seed: int, p: float
+) -> None:
     turb = _turb(seed=seed, w20=0.0, p=p)
     for alt, v, hdg in inputs:
         assert turb.step(alt, v, hdg) == (0.0, 0.0, 0.0)
+
+
+def test_a_calm_surface_keeps_the_table_aloft() -> None:
+    # 8785C: the intensity above 2000 ft depends on the probability of exceedance, not on W20.
+    calm, light = _turb(w20=0.0), _turb()
+    assert calm.intensities_m_s(10000.0 * FT) == light.intensities_m_s(10000.0 * FT)
+    assert calm.intensities_m_s(10000.0 * FT)[0] == pytest.approx(2.86512, rel=1e-9)
+    # Halfway up the 1000-2000 ft band: half the 2000 ft table value, 2.964180 m/s (see the 1500 ft test).
+    assert calm.intensities_m_s(1500.0 * FT) == pytest.approx((0.5 * 2.964180,) * 3, rel=REL)
 
 
 def test_nonzero_w20_is_not_zero() -> None:
@@ -408,3 +422,40 @@ def test_gust_rejects_bad_input() -> None:
     g = DiscreteGust(start_time_s=0.0, length_m=10.0, amplitude_ned_m_s=(1.0, 0.0, 0.0))
     with pytest.raises(ValueError):
         gust_velocity_ned_m_s([g], 1.0, -5.0)
+
+
+# ---------------------------------------------------------------------------------------------
+# The plant's W20
+# ---------------------------------------------------------------------------------------------
+
+
+def _plant(seed: int = 1, **changes: object) -> Plant:
+    return Plant(make_mission("f9_downrange", **changes), seed)
+
+
+def test_steady_w20_is_the_steady_wind_at_20_ft() -> None:
+    # f9_downrange's profile without its dispersion: 4 m/s from 270 deg at 0 m, 8 m/s from 268 deg at 2000 m.
+    # At 6.096 m (f = 0.003048) the air moves to north 0.003048 * 8 sin(2 deg) = 0.000851 and east
+    # 4 + 0.003048 * (8 cos(2 deg) - 4) = 4.012177 m/s: 4.012177 m/s in all.
+    plant = _plant(environment__turbulence__w20_m_s="steady", dispersions__wind_speed_m_s=0.0)
+    assert plant.w20_m_s == pytest.approx(4.012177, rel=1e-6)
+
+
+def test_steady_w20_follows_each_seeds_wind() -> None:
+    w20 = {seed: _plant(seed, environment__turbulence__w20_m_s="steady").w20_m_s for seed in (1, 2, 3)}
+    for seed, plant_w20 in w20.items():
+        wn, we, _ = _plant(seed)._steady_wind.velocity_ned_m_s(20.0 * FT)
+        assert plant_w20 == pytest.approx(math.hypot(wn, we), rel=1e-12)
+    assert len(set(w20.values())) == 3  # the mission disperses the wind speed by 2 m/s per seed
+
+
+def test_a_number_is_w20_and_zero_is_no_turbulence() -> None:
+    assert _plant(environment__turbulence__w20_m_s=15.4).w20_m_s == 15.4
+    assert _plant(environment__turbulence__w20_m_s=0.0)._turbulence is None
+    assert _plant(environment__turbulence__w20_m_s="steady")._turbulence is not None
+
+
+def test_a_w20_that_is_no_number_nor_steady_is_refused_with_its_key() -> None:
+    with pytest.raises(MissionError) as info:
+        make_mission("f9_downrange", environment__turbulence__w20_m_s="gusty")
+    assert "environment.turbulence.w20_m_s" in str(info.value)
