@@ -12,7 +12,7 @@ from groundstation.nav_check import nav_errors
 from tests.conftest import make_mission
 from tests.e2e.inprocess import InProcessRun, fly_inprocess
 
-# Golden flights: seeds that land with the current guidance (12 of 16 land; benchmarks/bench_fsw.py prints
+# Golden flights: seeds that land with the current guidance (18 of 20 land; benchmarks/bench_fsw.py prints
 # the rate over 20). A change that breaks one of them breaks a landing that worked.
 GOLDEN_SEEDS = (2, 4, 6)
 # The phases and the estimator are checked on seed 1.
