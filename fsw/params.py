@@ -56,7 +56,9 @@ _DEFS: Final = (
     ParamDef("GDN_VZ_KP", 1.2, 0.0, 10.0, "1/s", "landing burn: vertical speed error to acceleration"),
     ParamDef("GDN_POS_KP", 0.8, 0.0, 2.0, "1/s2", "landing burn: horizontal position error to acceleration"),
     ParamDef("GDN_VEL_KP", 2.5, 0.0, 5.0, "1/s", "landing burn: horizontal velocity error to acceleration"),
-    ParamDef("GDN_TILT_H_M", 20.0, 1.0, 1000.0, "m", "height over which the lean limit shrinks to GDN_FINAL_TILT"),
+    # 10 m: a strong crosswind keeps more lean for longer (a 15 deg lean is 3.8 m/s^2 near the deck, 4.5 deg
+    # 0.9), and coming upright over those metres (about 3 s) asks the axis for 3.5 deg/s, under GDN_AXIS_RATE.
+    ParamDef("GDN_TILT_H_M", 10.0, 1.0, 1000.0, "m", "height over which the lean limit shrinks to GDN_FINAL_TILT"),
     ParamDef("GDN_UPRIGHT_H_M", 3.0, 0.0, 50.0, "m", "height above the deck by which the lean is down to its limit"),
     ParamDef("GDN_MAX_TILT", 15.0, 0.0, 30.0, "deg", "largest tilt the landing burn asks for"),
     ParamDef("GDN_LAT_KI", 0.02, 0.0, 0.2, "rad/m", "landing burn: lean rate per m/s2 of lateral acceleration error"),
@@ -72,7 +74,7 @@ _DEFS: Final = (
     ParamDef("GDN_PLAN_N", 25.0, 5.0, 80.0, "", "landing plan: steps from now to touchdown (shrinking horizon)"),
     ParamDef("GDN_PLAN_WJERK", 20.0, 0.0, 1.0e4, "", "landing plan: weight on lean changes, per (m/s2)^2 of effort"),
     ParamDef("GDN_PLAN_WPOS", 0.02, 0.0, 100.0, "1/s4", "landing plan: weight on the distance off the target"),
-    ParamDef("GDN_PLAN_WTPOS", 300.0, 0.0, 1.0e6, "1/s4", "landing plan: weight on the miss at touchdown"),
+    ParamDef("GDN_PLAN_WTPOS", 450.0, 0.0, 1.0e6, "1/s4", "landing plan: weight on the miss at touchdown"),
     ParamDef("GDN_PLAN_WTVEL", 3000.0, 0.0, 1.0e6, "1/s2", "landing plan: weight on sideways speed at touchdown"),
     ParamDef(
         "GDN_PLAN_WTLEAN",
@@ -89,7 +91,7 @@ _DEFS: Final = (
     ParamDef("GDN_TERM_VMAX", 0.4, 0.0, 2.0, "m/s", "terminal hold: fastest creep back towards the target"),
     ParamDef(
         "GDN_TERM_SHARE",
-        0.3,
+        0.2,  # the plan hands over short of the upwind speed it is asked for: ask for more
         0.1,
         10.0,
         "",

@@ -12,9 +12,10 @@ from groundstation.nav_check import nav_errors
 from tests.conftest import make_mission
 from tests.e2e.inprocess import InProcessRun, fly_inprocess
 
-# Golden flights: seeds that land with the current guidance (18 of 20 land; benchmarks/bench_fsw.py prints
+# Golden flights: seeds that land with the current guidance (20 of 20 land; benchmarks/bench_fsw.py prints
 # the rate over 20). A change that breaks one of them breaks a landing that worked.
-GOLDEN_SEEDS = (2, 4, 6)
+# Seed 19 is the hardest: an 8.8 m/s deck wind, whose push the 5 deg touchdown lean cannot hold alone.
+GOLDEN_SEEDS = (2, 4, 6, 19)
 # The phases and the estimator are checked on seed 1.
 ESTIMATOR_SEED = 1
 # The 3-D convex burn (GDN_PDG = 1, fsw/burn_guidance.py) lands 10 of 16, 8 within 10 m (the speed profile:
