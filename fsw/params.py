@@ -57,7 +57,8 @@ _DEFS: Final = (
     ParamDef("GDN_POS_KP", 0.8, 0.0, 2.0, "1/s2", "landing burn: horizontal position error to acceleration"),
     ParamDef("GDN_VEL_KP", 2.5, 0.0, 5.0, "1/s", "landing burn: horizontal velocity error to acceleration"),
     # 10 m: a strong crosswind keeps more lean for longer (a 15 deg lean is 3.8 m/s^2 near the deck, 4.5 deg
-    # 0.9), and coming upright over those metres (about 3 s) asks the axis for 3.5 deg/s, under GDN_AXIS_RATE.
+    # 0.9), and coming upright over those metres (2 s in seed 19's 8.8 m/s deck wind) asks the axis for about
+    # 5 deg/s, under GDN_AXIS_RATE.
     ParamDef("GDN_TILT_H_M", 10.0, 1.0, 1000.0, "m", "height over which the lean limit shrinks to GDN_FINAL_TILT"),
     ParamDef("GDN_UPRIGHT_H_M", 3.0, 0.0, 50.0, "m", "height above the deck by which the lean is down to its limit"),
     ParamDef("GDN_MAX_TILT", 15.0, 0.0, 30.0, "deg", "largest tilt the landing burn asks for"),
