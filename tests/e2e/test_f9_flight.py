@@ -18,8 +18,8 @@ from tests.e2e.inprocess import InProcessRun, fly_inprocess
 GOLDEN_SEEDS = (2, 4, 6, 19)
 # The phases and the estimator are checked on seed 1.
 ESTIMATOR_SEED = 1
-# The 3-D convex burn (GDN_PDG = 1, fsw/burn_guidance.py) lands 10 of 16, 8 within 10 m (the speed profile:
-# 12 and 7); seed 2 within 8.5 m.
+# The 3-D convex burn (GDN_PDG = 1, fsw/burn_guidance.py) lands 17 of seeds 1-20, 14 within 10 m (the speed
+# profile: 20 and 20); seed 2 lands 1.8 m off.
 PDG_SEED = 2
 
 
