@@ -16,7 +16,8 @@ tree, the digest taken over every source of the package and of `booster`: an edi
 reach compiles afresh, an edit to another package does not (the plant's kernels take about 6 s).
 
 The price is memory: numba's LLVM runtime adds about 110 MB to each process that uses it (52 MB to import,
-55 MB more when the first kernel loads). BOOSTER_JIT=0 leaves numba unimported and every kernel plain Python:
+55 MB more when the first kernel loads). So the FSW's kernels, exported with their signatures, load ahead of
+time from a compiled module instead (booster.aot), and the FSW process maps no LLVM at all. BOOSTER_JIT=0 leaves numba unimported and every kernel plain Python:
 the plant then peaks near 65 MB instead of 180, at about a fifth of the lockstep speed less. NUMBA_DISABLE_JIT=1
 also runs plain Python (for a debugger) but still imports numba.
 """
@@ -28,10 +29,11 @@ import hashlib
 import inspect
 import os
 import shutil
+import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any, TypeVar, cast
+from typing import Any, TypeVar, cast, overload
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -39,6 +41,8 @@ JIT_ENV = "BOOSTER_JIT"  # "0": no compiling, no numba
 JIT_ENABLED = os.environ.get(JIT_ENV, "1").strip() != "0"
 CACHE_DIR_NAME = ".numba_cache"
 SHARED_PACKAGE = "booster"  # every package's kernels may read it
+# An ahead-of-time kernel (a builtin function: no attributes of its own) -> its Python source.
+_PYTHON_FUNCTIONS: dict[int, Callable[..., Any]] = {}
 STALE_CACHE_S = 3600.0  # another version's cache older than this is removed (no flight of it still runs)
 
 
@@ -69,11 +73,46 @@ def cache_dir(package_dir: Path) -> Path:
     return here
 
 
-def kernel(function: F) -> F:
-    """Compile `function` (floats, ints, bools, tuples and float arrays in and out; no Python objects)."""
+@overload
+def kernel(function: F) -> F: ...
+@overload
+def kernel(*, signature: str) -> Callable[[F], F]: ...
+def kernel(function: F | None = None, *, signature: str | None = None) -> Any:
+    """Compile `function` (floats, ints, bools, tuples and float arrays in and out; no Python objects).
+
+    `@kernel(signature="...")` (numba's signature text) also exports it: in a package of booster.aot's
+    AOT_PACKAGES it then loads ahead of time, from the package's compiled module, and the package's
+    un-exported kernels stay plain Python there (the exported ones hold them compiled in). The package is the
+    caller's: `kernel(rotation_matrix)` in fsw/control.py is one of the FSW's."""
+    caller = sys._getframe(1).f_globals.get("__file__")
+    package_dir = Path(caller).resolve().parent if caller else None
+    if function is None:
+        return functools.partial(_kernel, package_dir=package_dir, signature=signature)
+    return _kernel(function, package_dir, signature)
+
+
+def _kernel(function: F, package_dir: Path | None, signature: str | None) -> F:
     if not JIT_ENABLED:
         return function
-    from numba import config, njit  # here, so that BOOSTER_JIT=0 never imports it
+    from booster import aot
+
+    if package_dir is None:
+        package_dir = Path(inspect.getfile(function)).resolve().parent
+    if package_dir.name in aot.AOT_PACKAGES:
+        module = aot.load(package_dir)
+        if module is not None:
+            if signature is None:
+                return function
+            compiled = getattr(module, aot.export_name(function))
+            _PYTHON_FUNCTIONS[id(compiled)] = function
+            return cast(F, compiled)
+        if signature is not None:
+            aot.register(package_dir, function, signature)
+    return _jit(function)
+
+
+def _jit(function: F) -> F:
+    from numba import config, njit  # here, so that BOOSTER_JIT=0 (or an ahead-of-time package) never imports it
 
     # numba reads the cache directory when the dispatcher is made, so setting it around njit places this
     # kernel's cache, and no other's.
@@ -87,4 +126,6 @@ def kernel(function: F) -> F:
 
 def python_function(function: Callable[..., Any]) -> Callable[..., Any]:
     """The plain Python function behind a kernel (itself when the JIT is disabled)."""
+    if id(function) in _PYTHON_FUNCTIONS:
+        return _PYTHON_FUNCTIONS[id(function)]
     return cast(Callable[..., Any], getattr(function, "py_func", function))

@@ -132,13 +132,14 @@ class AllocationResult:
     ok: bool  # False: a non-finite request, or the QP failed and the clipped pseudo-inverse stood in
 
 
-@kernel
-def _bounds_kernel(u_prev: np.ndarray, step: np.ndarray, available: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Each actuator's range this frame: its limits and what its rate allows; an unavailable one goes back to
-    neutral at its rate limit (u_prev less itself clipped to the step)."""
+@kernel(signature="void(f8[::1], f8[::1], b1[::1], f8[::1], f8[::1])")
+def _bounds_kernel(
+    u_prev: np.ndarray, step: np.ndarray, available: np.ndarray, low: np.ndarray, high: np.ndarray
+) -> None:
+    """Each actuator's range this frame, into `low` and `high`: its limits and what its rate allows; an
+    unavailable one goes back to neutral at its rate limit (u_prev less itself clipped to the step). The
+    kernels write into arrays the caller made: an array they return costs more to hand over than to compute."""
     n = u_prev.shape[0]
-    low = np.empty(n)
-    high = np.empty(n)
     for j in range(n):
         u, d = u_prev[j], step[j]
         if available[j]:
@@ -146,14 +147,15 @@ def _bounds_kernel(u_prev: np.ndarray, step: np.ndarray, available: np.ndarray) 
             high[j] = min(1.0, u + d)
         else:
             low[j] = high[j] = u - min(max(u, -d), d)
-    return low, high
 
 
 def _bounds(eff: Effectiveness, u_prev: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    return _bounds_kernel(np.asarray(u_prev, dtype=float), eff.rate_per_s * dt, eff.available)
+    low, high = np.empty(N_U), np.empty(N_U)
+    _bounds_kernel(np.asarray(u_prev, dtype=float), eff.rate_per_s * dt, eff.available, low, high)
+    return low, high
 
 
-@kernel
+@kernel(signature="void(f8[:, ::1], f8[::1], f8[::1], f8[::1], f8, i8[::1], i8[::1], f8[::1], f8[::1])")
 def _qp_terms(
     B: np.ndarray,
     moment: np.ndarray,
@@ -162,58 +164,57 @@ def _qp_terms(
     w_rate: float,
     rows: np.ndarray,
     cols: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray]:
-    """The QP's P (its upper triangle, in the set-up's CSC order) and q for min |B u - m|^2 + sum_i r_i u_i^2 +
-    w_r |u - u_prev|^2, scaled by the largest effectiveness so the solver sees numbers near one."""
+    Px: np.ndarray,
+    q: np.ndarray,
+) -> None:
+    """The QP's P (its upper triangle, in the set-up's CSC order) and q, into `Px` and `q`, for
+    min |B u - m|^2 + sum_i r_i u_i^2 + w_r |u - u_prev|^2, scaled by the largest effectiveness so the solver
+    sees numbers near one."""
     n_rows, n = B.shape
     scale = 1.0
     for i in range(n_rows):
         for j in range(n):
             scale = max(scale, abs(B[i, j]))
     Bn = B / scale
-    Px = np.empty(rows.shape[0])
     for e in range(rows.shape[0]):
         r, c = rows[e], cols[e]
         acc = 0.0
         for i in range(n_rows):
             acc += Bn[i, r] * Bn[i, c]
         Px[e] = 2.0 * (acc + regularisation[r]) if r == c else 2.0 * acc
-    q = np.empty(n)
     for j in range(n):
         acc = 0.0
         for i in range(n_rows):
             acc += Bn[i, j] * (moment[i] / scale)
         q[j] = -2.0 * (acc + w_rate * u_prev[j])
-    return Px, q
 
 
-@kernel
+@kernel(signature="b1(f8[::1], f8[::1], f8[::1], f8[:, ::1], f8[::1], f8[::1])")
 def _clipped_and_achieved(
-    x: np.ndarray, low: np.ndarray, high: np.ndarray, B: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, bool]:
-    """ADMM meets bounds to its tolerance only: the solution put inside them, the moment it gives, and whether
-    it was finite."""
+    x: np.ndarray, low: np.ndarray, high: np.ndarray, B: np.ndarray, u: np.ndarray, achieved: np.ndarray
+) -> bool:
+    """ADMM meets bounds to its tolerance only: the solution put inside them (into `u`), the moment it gives
+    (into `achieved`), and whether it was finite."""
     n_rows, n = B.shape
-    u = np.empty(n)
     finite = True
     for j in range(n):
         finite = finite and math.isfinite(x[j])
         u[j] = min(max(x[j], low[j]), high[j])
-    achieved = np.zeros(n_rows)
     for i in range(n_rows):
+        achieved[i] = 0.0
         for j in range(n):
             achieved[i] += B[i, j] * u[j]
-    return u, achieved, finite
+    return finite
 
 
 def _warm_up(rows: np.ndarray, cols: np.ndarray) -> None:
     """Load the kernels (compile them, on a first run) before the loop: left to the first cycle that allocates,
     loading took 35-40 ms of it (a missed deadline in real time), compiling 1.7 s."""
-    zeros = np.zeros(N_U)
-    low, high = _bounds_kernel(zeros, zeros, np.ones(N_U, dtype=bool))
+    zeros, low, high = np.zeros(N_U), np.empty(N_U), np.empty(N_U)
+    _bounds_kernel(zeros, zeros, np.ones(N_U, dtype=bool), low, high)
     B = np.zeros((3, N_U))
-    _qp_terms(B, np.zeros(3), zeros, zeros, 0.0, rows, cols)
-    _clipped_and_achieved(zeros, low, high, B)
+    _qp_terms(B, np.zeros(3), zeros, zeros, 0.0, rows, cols, np.empty(len(rows)), np.empty(N_U))
+    _clipped_and_achieved(zeros, low, high, B, np.empty(N_U), np.empty(3))
 
 
 def _request(moment_n_m: np.ndarray) -> tuple[np.ndarray, bool]:
@@ -273,11 +274,13 @@ class QpAllocator:
         u_prev = np.asarray(u_prev, dtype=float)
         low, high = _bounds(eff, u_prev, dt)
         B = np.asarray(eff.B, dtype=float)
-        Px, q = _qp_terms(B, moment_n_m, u_prev, self._regularisation, self.w_rate, self._rows, self._cols)
+        Px, q = np.empty(len(self._rows)), np.empty(N_U)
+        _qp_terms(B, moment_n_m, u_prev, self._regularisation, self.w_rate, self._rows, self._cols, Px, q)
         self._solver.update(Px=Px, q=q, l=low, u=high)
         result = self._solver.solve()  # a failed solve falls back, it does not raise
         x = result.x if result.status_val in _SOLVED else None
-        u, achieved, finite = _clipped_and_achieved(x, low, high, B) if x is not None else (low, low, False)
+        u, achieved = np.empty(N_U), np.empty(B.shape[0])
+        finite = x is not None and _clipped_and_achieved(x, low, high, B, u, achieved)
         if not finite:
             self.failures += 1
             fallback = self._fallback.allocate(moment_n_m, eff, u_prev, dt)

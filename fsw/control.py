@@ -144,7 +144,7 @@ class DisturbanceObserver:
 _rotation_matrix = kernel(rotation_matrix)
 
 
-@kernel
+@kernel(signature="UniTuple(f8, 3)(UniTuple(f8, 4), f8, f8, f8)")
 def _pointing_error(q: Quat, xn: float, xe: float, xd: float) -> tuple[float, float, float]:
     """(theta_y, theta_z, angle) of `pointing_error_b` (theta_x is always 0), in floats."""
     r0, r1, r2 = _rotation_matrix(q)
@@ -174,7 +174,10 @@ _GainTuple = tuple[float, float, float, float, float, float, float]
 _Vec3 = tuple[float, float, float]
 
 
-@kernel
+@kernel(
+    signature="Tuple((b1, UniTuple(f8, 3), f8, UniTuple(f8, 3), UniTuple(f8, 3)))(UniTuple(f8, 4), UniTuple(f8, 3),"
+    " UniTuple(f8, 3), UniTuple(f8, 3), UniTuple(f8, 3), f8, UniTuple(f8, 7), UniTuple(f8, 3))"
+)
 def _attitude_law(
     q: Quat,
     w: _Vec3,

@@ -252,7 +252,10 @@ class Ekf:
             self.stats.bad_frames += 1
             return False
         g = self.model.gravity_m_s2(-float(self.p[2]))
-        self.p, self.v, self.q, self.P, self.specific_force_b, self.omega_b = _propagate(
+        # New arrays each step, never the old ones rewritten: the history and the telemetry hold on to them.
+        p, v, P = np.empty(3), np.empty(3), np.empty((N_ERR, N_ERR))
+        specific_force_b, omega_b = np.empty(3), np.empty(3)
+        q = _propagate(
             self.p,
             self.v,
             self.q,
@@ -265,7 +268,13 @@ class Ekf:
             self._q_diag,
             g,
             dt,
+            p,
+            v,
+            P,
+            specific_force_b,
+            omega_b,
         )
+        self.p, self.v, self.q, self.P, self.specific_force_b, self.omega_b = p, v, q, P, specific_force_b, omega_b
         self.t_s = imu.t_s
         self._history.append(imu.t_s, self.p, self.v, self.q)
         return True
@@ -284,7 +293,9 @@ class Ekf:
 
     # --- correction -----------------------------------------------------------------------------------
     def _update(self, kind: str, nu: np.ndarray, H: np.ndarray, R: np.ndarray) -> tuple[bool, float]:
-        test, dx, P = _correction(self.P, nu, H, R, CHI2_999[len(nu)])
+        dx: np.ndarray = np.empty(N_ERR)
+        P = np.empty((N_ERR, N_ERR))
+        test = _correction(self.P, nu, H, R, CHI2_999[len(nu)], dx, P)
         if test > 1.0:
             self.stats.rejected[kind] += 1
             return False, test
@@ -397,7 +408,10 @@ _quat_multiply = kernel(quat_multiply)
 _quat_from_rotation_vector = kernel(quat_from_rotation_vector)
 
 
-@kernel
+@kernel(
+    signature="UniTuple(f8, 4)(f8[::1], f8[::1], UniTuple(f8, 4), f8[::1], f8[::1], f8[:, ::1], UniTuple(f8, 3),"
+    " UniTuple(f8, 3), f8[::1], f8[::1], f8, f8, f8[::1], f8[::1], f8[:, ::1], f8[::1], f8[::1])"
+)
 def _propagate(
     p: np.ndarray,
     v: np.ndarray,
@@ -411,14 +425,21 @@ def _propagate(
     q_diag: np.ndarray,
     g: float,
     dt: float,
-) -> tuple[np.ndarray, np.ndarray, Quat, np.ndarray, np.ndarray, np.ndarray]:
-    """One IMU step of the nominal state and the error covariance; returns (p, v, q, P, specific force, rate),
-    all new (compiled: as numpy calls on 3-vectors and 15 x 15 blocks it was the FSW's largest cost)."""
+    p_new: np.ndarray,
+    v_new: np.ndarray,
+    P_out: np.ndarray,
+    a_b: np.ndarray,
+    w_b: np.ndarray,
+) -> Quat:
+    """One IMU step of the nominal state and the error covariance: the new quaternion returned, the new p, v
+    and P, the specific force and the rate written into the last five arrays (compiled: as numpy calls on
+    3-vectors and 15 x 15 blocks it was the FSW's largest cost; into the caller's arrays: an array returned
+    costs more to hand over than this to compute)."""
     # Unpacked, not indexed: a sample of ints and floats (a test's, never the wire's) is a tuple of mixed types.
     f_x, f_y, f_z = accel_b_m_s2
     g_x, g_y, g_z = gyro_b_rad_s
-    a_b = np.array((f_x - ba[0], f_y - ba[1], f_z - ba[2]))
-    w_b = np.array((g_x - bg[0], g_y - bg[1], g_z - bg[2]))
+    a_b[0], a_b[1], a_b[2] = f_x - ba[0], f_y - ba[1], f_z - ba[2]
+    w_b[0], w_b[1], w_b[2] = g_x - bg[0], g_y - bg[1], g_z - bg[2]
     qw, qx, qy, qz = q
     R = np.empty((3, 3))
     R[0, 0] = 1.0 - 2.0 * (qy * qy + qz * qz)
@@ -430,8 +451,6 @@ def _propagate(
     R[2, 0] = 2.0 * (qx * qz - qw * qy)
     R[2, 1] = 2.0 * (qy * qz + qw * qx)
     R[2, 2] = 1.0 - 2.0 * (qx * qx + qy * qy)
-    p_new = np.empty(3)
-    v_new = np.empty(3)
     for i in range(3):
         acc = R[i, 0] * a_b[0] + R[i, 1] * a_b[1] + R[i, 2] * a_b[2] + (g if i == 2 else 0.0)
         p_new[i] = p[i] + v[i] * dt + 0.5 * acc * dt * dt
@@ -473,34 +492,36 @@ def _propagate(
                 missed[i, 0] * missed[j, 0] + missed[i, 1] * missed[j, 1] + missed[i, 2] * missed[j, 2]
             )
     # Round-off must not make it asymmetric.
-    P_sym = 0.5 * (P_new + P_new.T)
-    return p_new, v_new, q_new, P_sym, a_b, w_b
+    P_out[:, :] = 0.5 * (P_new + P_new.T)
+    return q_new
 
 
-@kernel
+@kernel(signature="f8(f8[:, ::1], f8[::1], f8[:, ::1], f8[:, ::1], f8, f8[::1], f8[:, ::1])")
 def _correction(
-    P: np.ndarray, nu: np.ndarray, H: np.ndarray, R: np.ndarray, gate: float
-) -> tuple[float, np.ndarray, np.ndarray]:
-    """The normalised innovation test (over 1: outside the gate), the error-state correction and the corrected
-    covariance in Joseph form (it stays positive definite), symmetrised; compiled for the FSW's cycle."""
+    P: np.ndarray, nu: np.ndarray, H: np.ndarray, R: np.ndarray, gate: float, dx: np.ndarray, P_out: np.ndarray
+) -> float:
+    """The normalised innovation test (over 1: outside the gate, and nothing written); inside it, the
+    error-state correction into `dx` and the corrected covariance in Joseph form (it stays positive definite),
+    symmetrised, into `P_out`; compiled for the FSW's cycle."""
     S = H @ P @ H.T + R
     S_inv = np.linalg.inv(S)
     test = float(nu @ S_inv @ nu) / gate
     if test > 1.0:
-        return test, np.zeros(N_ERR), P
+        return test
     K = P @ H.T @ S_inv
-    dx = K @ nu
+    dx[:] = K @ nu
     I_KH = np.eye(N_ERR) - K @ H
     P_new = I_KH @ P @ I_KH.T + K @ R @ K.T
-    return test, dx, 0.5 * (P_new + P_new.T)
+    P_out[:, :] = 0.5 * (P_new + P_new.T)
+    return test
 
 
 def _warm_up() -> None:
     """Compile the kernels (or load them from the cache: a few tenths of a second) before the loop runs, not in
     its first cycle (in real time, a missed deadline)."""
-    eye, zero = np.eye(N_ERR), np.zeros(3)
+    eye, zero, out = np.eye(N_ERR), np.zeros(3), np.empty(3)
     _propagate(zero, zero, (1.0, 0.0, 0.0, 0.0), zero, zero, eye, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), zero,
-               np.zeros(N_ERR), 9.8, 0.01)  # fmt: skip
+               np.zeros(N_ERR), 9.8, 0.01, out, out.copy(), eye.copy(), out.copy(), out.copy())  # fmt: skip
     H = np.zeros((1, N_ERR))
     H[0, 2] = 1.0
-    _correction(eye, np.zeros(1), H, np.eye(1), 1.0)
+    _correction(eye, np.zeros(1), H, np.eye(1), 1.0, np.empty(N_ERR), eye.copy())

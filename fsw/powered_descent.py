@@ -519,8 +519,9 @@ def _within_limits(inputs: np.ndarray, u_prev: np.ndarray, ref: BurnReference) -
     """ADMM meets the constraints to its tolerance only: the inputs flown are put exactly inside the thrust
     bounds, the lean's rate and the cone (a few mm/s^2 at most)."""
     as_floats = lambda v: np.asarray(v, dtype=float)  # noqa: E731
-    return _within_limits_kernel(
-        as_floats(inputs).copy(),
+    out = np.array(inputs, dtype=float, order="C")  # a new copy, clipped in place
+    _within_limits_kernel(
+        out,
         as_floats(u_prev),
         as_floats(ref.up_rate_m_s3) * ref.dt_s,
         as_floats(ref.up_min_m_s2),
@@ -529,9 +530,10 @@ def _within_limits(inputs: np.ndarray, u_prev: np.ndarray, ref: BurnReference) -
         as_floats(ref.lean_rate_m_s3) * ref.dt_s,
         _DIRECTIONS,
     )
+    return out
 
 
-@kernel
+@kernel(signature="void(f8[:, ::1], f8[::1], f8[::1], f8[::1], f8[::1], f8[::1], f8[::1], f8[:, ::1])")
 def _within_limits_kernel(
     out: np.ndarray,
     u_prev: np.ndarray,
@@ -541,7 +543,7 @@ def _within_limits_kernel(
     reach_per_up: np.ndarray,
     lean_step: np.ndarray,
     directions: np.ndarray,
-) -> np.ndarray:
+) -> None:
     """Step by step along the plan (each limit is on the change from the step before, as flown): the upward
     force within its rate and bounds, then the lean from the last one towards the rate-clipped plan's, as far
     as the cone (an octagon, `directions` its half-set of normals) allows. In place on `out`."""
@@ -568,7 +570,6 @@ def _within_limits_kernel(
                 share = min(share, max(0.0, ((reach if b > 0.0 else -reach) - a) / b))
         last_n, last_e = start_n + share * move_n, start_e + share * move_e
         out[k, 0], out[k, 1], out[k, 2] = last_n, last_e, w
-    return out
 
 
 def _held(t_s: float, dt_s: float, n: int, u_prev: np.ndarray, status: str) -> BurnPlan:

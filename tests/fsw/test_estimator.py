@@ -508,13 +508,14 @@ def test_the_health_flags_are_the_numpy_ones(diagonal: list[float], radar: bool,
 
 def test_the_first_updates_in_flight_use_the_kernels_the_filter_loaded_when_built() -> None:
     """A new argument type (a read-only matrix, say) would make numba load or compile another specialisation in
-    the first cycle that meets it: a stall in flight, a missed deadline in real time."""
+    the first cycle that meets it: a stall in flight, a missed deadline in real time. Ahead of time (the
+    default, booster.aot) a kernel has its one signature, and such a call raises instead."""
     from fsw import estimator
 
     run = Run(seed=3)
     kernels = (estimator._correction, estimator._propagate)
-    before = [len(kernel.signatures) for kernel in kernels]
+    before = [len(getattr(kernel, "signatures", ())) for kernel in kernels]
     run.ekf.propagate(run.imu_reading(), DT)
     run.ekf.update_gps(run.gps_reading())
     run.ekf.update_mag((0.2, 0.0, 0.4))
-    assert [len(kernel.signatures) for kernel in kernels] == before
+    assert [len(getattr(kernel, "signatures", ())) for kernel in kernels] == before

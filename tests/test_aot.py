@@ -1,0 +1,128 @@
+"""Ahead-of-time kernels (booster.aot): the FSW flies without numba or LLVM in its process, its compiled kernels
+are their Python source to the bit, and a module that cannot be built leaves the kernels just in time."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from booster.aot import AOT_ENV, FAILED_MARKER, build_dir
+from booster.jit import JIT_ENV, python_function
+from fsw import allocation, control, estimator
+
+REPO = Path(__file__).resolve().parents[1]
+
+FSW_ALONE = """
+import json, sys
+import fsw.estimator as est
+from booster.mission import load_mission
+from fsw.params import ParamStore
+from fsw.thesis_pitch import build_flight_software
+import fsw.executive
+mission = load_mission("missions/f9_downrange.yaml")
+build_flight_software(mission, ParamStore(dict(mission.fsw.parameters)))
+print(json.dumps({"numba": "numba" in sys.modules, "llvmlite": "llvmlite" in sys.modules,
+                  "kernel": type(est._propagate).__name__}))
+"""
+
+
+def test_the_flight_software_loads_its_kernels_without_numba_or_llvm() -> None:
+    """numba and libllvmlite were 110 MB of the FSW's 184 MB resident (benchmarks/bench_fsw.py: 94 MB now)."""
+    env = {k: v for k, v in os.environ.items() if k not in (AOT_ENV, JIT_ENV)}
+    done = subprocess.run(
+        [sys.executable, "-c", FSW_ALONE], cwd=REPO, env=env, capture_output=True, text=True, timeout=600
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    seen = json.loads(done.stdout.strip().splitlines()[-1])
+    assert seen == {"numba": False, "llvmlite": False, "kernel": "builtin_function_or_method"}
+
+
+def _bits(values: object) -> list[str]:
+    flat = np.concatenate([np.ravel(np.asarray(v, dtype=float)) for v in values])  # type: ignore[attr-defined]
+    return [x.hex() for x in flat.tolist()]
+
+
+def test_the_compiled_estimator_is_its_source_to_the_bit() -> None:
+    rng = np.random.default_rng(7)
+    n = estimator.N_ERR
+    for _ in range(20):
+        a = rng.normal(size=(n, n))
+        P = a @ a.T * 1e-3 + np.eye(n) * 1e-4
+        args = (
+            rng.normal(size=3) * 1e3,
+            rng.normal(size=3) * 1e2,
+            tuple(float(x) for x in rng.normal(size=4) / 2.0),
+            rng.normal(size=3) * 1e-2,
+            rng.normal(size=3) * 1e-4,
+            P,
+            tuple(float(x) for x in rng.normal(size=3) * 10.0),
+            tuple(float(x) for x in rng.normal(size=3) * 0.1),
+            rng.normal(size=3) * 10.0,
+            np.abs(rng.normal(size=n)) * 1e-6,
+            9.8,
+            0.01,
+        )
+        outs = [[np.empty(3), np.empty(3), np.empty((n, n)), np.empty(3), np.empty(3)] for _ in range(2)]
+        q_compiled = estimator._propagate(*args, *outs[0])
+        q_source = python_function(estimator._propagate)(*args, *outs[1])
+        assert _bits([q_compiled, *outs[0]]) == _bits([q_source, *outs[1]])
+
+        H = rng.normal(size=(3, n))
+        nu = rng.normal(size=3) * 0.1
+        R = np.diag(np.abs(rng.normal(size=3)) + 0.1)
+        results = [(np.zeros(n), np.zeros((n, n))) for _ in range(2)]
+        test_compiled = estimator._correction(P, nu, H, R, 1e3, *results[0])
+        test_source = python_function(estimator._correction)(P, nu, H, R, 1e3, *results[1])
+        # The matrix products go through BLAS in both; inv through LAPACK compiled, numpy's own call not.
+        assert math.isclose(test_compiled, test_source, rel_tol=1e-12)
+        assert np.allclose(results[0][1], results[1][1], rtol=1e-10, atol=1e-18)
+
+
+def test_the_compiled_allocation_and_attitude_kernels_are_their_source_to_the_bit() -> None:
+    rng = np.random.default_rng(11)
+    n = allocation.N_U
+    rows, cols = np.triu_indices(n)
+    for _ in range(20):
+        B = rng.normal(size=(3, n)) * 1e6
+        moment, u_prev, reg = rng.normal(size=3) * 1e6, rng.uniform(-1, 1, n), np.abs(rng.normal(size=n))
+        terms = [(np.empty(len(rows)), np.empty(n)) for _ in range(2)]
+        allocation._qp_terms(B, moment, u_prev, reg, 0.3, rows.astype(np.int64), cols.astype(np.int64), *terms[0])
+        python_function(allocation._qp_terms)(B, moment, u_prev, reg, 0.3, rows, cols, *terms[1])
+        assert _bits(terms[0]) == _bits(terms[1])
+        q = tuple(float(x) for x in rng.normal(size=4))
+        x = tuple(float(v) for v in rng.normal(size=3))
+        assert control._pointing_error(q, *x) == python_function(control._pointing_error)(q, *x)
+
+
+BAD_KERNEL = (
+    'from booster.jit import kernel\n\n\n@kernel(signature="f8(no_such_type)")\ndef twice(x):\n    return 2.0 * x\n'
+)
+
+
+def test_a_module_that_cannot_be_built_leaves_the_kernels_just_in_time(tmp_path: Path) -> None:
+    """A package named like the FSW's, whose one signature numba cannot read: the build fails once, says why,
+    is remembered, and the kernel still runs, compiled just in time."""
+    package = tmp_path / "fsw"
+    package.mkdir()
+    (package / "__init__.py").write_text("")
+    (package / "k.py").write_text(BAD_KERNEL)
+    (tmp_path / "booster").symlink_to(REPO / "booster")
+    env = {k: v for k, v in os.environ.items() if k not in (AOT_ENV, JIT_ENV)}
+    env["PYTHONPATH"] = str(tmp_path)
+    child = "import sys; from fsw.k import twice; print(twice(3.0), type(twice).__name__, 'numba' in sys.modules)"
+    for _ in range(2):
+        done = subprocess.run(
+            [sys.executable, "-c", child], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600
+        )
+        assert done.returncode == 0, done.stderr[-2000:]
+        assert done.stdout.split() == ["6.0", "CPUDispatcher", "True"]
+        assert "run just in time" in done.stderr
+    marker = build_dir(package) / FAILED_MARKER
+    assert "no_such_type" in marker.read_text()
+    assert "compiling the fsw kernels" not in done.stderr  # the second process did not try again
