@@ -52,7 +52,7 @@ import scipy.linalg
 import scipy.sparse as sp
 
 from booster.frames import Quat, Vec3, rotation_matrix
-from fsw.control import cross3
+from booster.jit import kernel
 from fsw.osqp_session import OsqpSession
 
 _SOLVED = int(osqp.SolverStatus.OSQP_SOLVED)
@@ -70,6 +70,7 @@ N_X = 6  # (e_x, e_y, e_z, w_x, w_y, w_z)
 N_V = 3  # (M_x, M_y, M_z) / I
 _E = slice(0, 3)
 _W = slice(3, 6)
+_NO_AHEAD = np.empty((0, 3))  # no setpoints ahead: the present one held
 _OSQP_NO_TIME_LIMIT_S = 1e10  # OSQP 1.x's own default: no limit
 _NO_INFEASIBILITY_CHECK = 1e-30  # the certificates never pass: the QP cannot be infeasible
 _SERIES_ORDER = 4  # terms of the K Ts series in the discretisation (module docstring)
@@ -91,7 +92,9 @@ class MpcSettings:
     eps_rel: float = 1e-5
     max_iter: int = 200  # warm-started it needs a few tens; a bound keeps a bad call from running on
     rho: float = 1.0  # initial ADMM step: with bounds active (saturation) it halves the worst iterations of 0.1
-    check_termination: int = 1  # residuals every iteration: cheap at this size; OSQP's 25 forces >= 25 iterations
+    # Residuals every 5th iteration: checked every one, they were a third of the solve (in flight 227 us a solve,
+    # 23 iterations; every 5th, 147 us and 25); OSQP's 25 forces 25 iterations on a solve that needs a few.
+    check_termination: int = 5
     # A solve that took longer (OSQP's run_time, wall clock) is late: fallback. Off by default: a wall-clock
     # decision would make lockstep flights irreproducible; max_iter bounds the work deterministically. Set it
     # (e.g. 1e-3) for real-time mode.
@@ -148,23 +151,31 @@ class MpcOutput:
 
 def pointing_errors_b(R_b_to_ned: np.ndarray, x_des_ned: np.ndarray) -> np.ndarray:
     """pointing_error_b for many setpoints at one attitude: (K, 3) desired axes (NED) -> (K, 3) rotations."""
-    d = x_des_ned @ R_b_to_ned  # rows: R^T x_des, each setpoint in body axes (the length cancels below)
-    length = np.sqrt(np.einsum("ij,ij->i", d, d))
-    s = np.hypot(d[:, 1], d[:, 2])  # |x_b cross d|
-    angle = np.arctan2(s, d[:, 0])
-    turned = s >= 1e-9 * length
-    scale = np.divide(angle, s, out=np.zeros_like(s), where=turned)
-    out = np.zeros_like(d)
-    out[:, 1] = -d[:, 2] * scale
-    out[:, 2] = d[:, 1] * scale
-    # Exactly opposite: pitch is the axis the flip uses (as pointing_error_b).
-    opposite = ~turned & (d[:, 0] < 0.0)
-    out[opposite, 1] = angle[opposite]
+    out = np.empty((len(x_des_ned), 3))
+    _pointing_errors_into(
+        np.ascontiguousarray(R_b_to_ned, dtype=float), np.ascontiguousarray(x_des_ned, dtype=float), out
+    )
     return out
 
 
-def _skew(a: np.ndarray) -> np.ndarray:
-    return np.array(((0.0, -a[2], a[1]), (a[2], 0.0, -a[0]), (-a[1], a[0], 0.0)))
+@kernel
+def _pointing_errors_into(R: np.ndarray, x_des: np.ndarray, out: np.ndarray) -> None:
+    for k in range(x_des.shape[0]):
+        # R^T x_des: each setpoint in body axes (the length cancels below)
+        d0 = x_des[k, 0] * R[0, 0] + x_des[k, 1] * R[1, 0] + x_des[k, 2] * R[2, 0]
+        d1 = x_des[k, 0] * R[0, 1] + x_des[k, 1] * R[1, 1] + x_des[k, 2] * R[2, 1]
+        d2 = x_des[k, 0] * R[0, 2] + x_des[k, 1] * R[1, 2] + x_des[k, 2] * R[2, 2]
+        length = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        s = math.hypot(d1, d2)  # |x_b cross d|
+        angle = math.atan2(s, d0)
+        out[k, 0] = 0.0
+        if s >= 1e-9 * length:
+            out[k, 1] = -d2 * (angle / s)
+            out[k, 2] = d1 * (angle / s)
+        else:
+            # Aligned, or exactly opposite: pitch is the axis the flip uses (as pointing_error_b).
+            out[k, 1] = angle if d0 < 0.0 else 0.0
+            out[k, 2] = 0.0
 
 
 def _discretise(K: np.ndarray, ts: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -181,6 +192,124 @@ def _discretise(K: np.ndarray, ts: float) -> tuple[np.ndarray, np.ndarray, np.nd
         F1 = F1 + term * ts ** (n + 1) / (factorial * (n + 1))
         F2 = F2 + term * ts ** (n + 2) / (factorial * (n + 1) * (n + 2))
     return E, F1, F2
+
+
+@kernel(signature="void(f8[::1], f8[::1], f8[:, ::1])")
+def _jacobian(omega: np.ndarray, inertia: np.ndarray, K: np.ndarray) -> None:
+    """K = J / I (module docstring), J = [w0]x I - [I w0]x, into K."""
+    h0, h1, h2 = inertia[0] * omega[0], inertia[1] * omega[1], inertia[2] * omega[2]
+    w0, w1, w2 = omega[0], omega[1], omega[2]
+    i0, i1, i2 = inertia[0], inertia[1], inertia[2]
+    # [w]x diag(I) - [h]x, each row over its axis inertia.
+    K[0, 0], K[0, 1], K[0, 2] = 0.0, (h2 - w2 * i1) / i0, (w1 * i2 - h1) / i0
+    K[1, 0], K[1, 1], K[1, 2] = (w2 * i0 - h2) / i1, 0.0, (h0 - w0 * i2) / i1
+    K[2, 0], K[2, 1], K[2, 2] = (h1 - w1 * i0) / i2, (w0 * i1 - h0) / i2, 0.0
+
+
+@kernel(
+    signature="f8(f8[:, ::1], f8[:, ::1], f8[::1], f8[::1], f8[::1], f8[::1], f8[::1], f8[::1], f8[::1], f8[:, ::1],"
+    " f8[:, ::1], f8[:, ::1], f8[::1], f8[:, ::1], f8[::1], f8, f8, i8, i8, f8[::1], f8[::1], f8[::1], f8[::1])"
+)
+def _qp_vectors(
+    R: np.ndarray,
+    ahead: np.ndarray,
+    x0_des: np.ndarray,
+    omega: np.ndarray,
+    inertia: np.ndarray,
+    v_max: np.ndarray,
+    dv_max: np.ndarray,
+    disturbance: np.ndarray,
+    last_moment: np.ndarray,
+    Ed: np.ndarray,
+    F1: np.ndarray,
+    F2: np.ndarray,
+    w_stage: np.ndarray,
+    w_term: np.ndarray,
+    w_accel: np.ndarray,
+    w_jerk: float,
+    ts: float,
+    N: int,
+    Nc: int,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    qv: np.ndarray,
+    first: np.ndarray,
+) -> float:
+    """The QP's vectors for one call, into lo, hi and q (the layout of AttitudeMpc.__init__), and the first
+    input's bounds into `first` (lower, upper); returns |E_0|. Compiled: as some sixty numpy calls on
+    3-vectors it cost 230 us a call, fifteen times OSQP's warm-started solve."""
+    # Reference: errors to the setpoints at t + k Ts, k = 0..N, all at the current attitude; the last setpoint
+    # ahead held if there are fewer than N.
+    setpoints = np.empty((N + 1, 3))
+    count = min(ahead.shape[0], N)
+    for k in range(N + 1):
+        for a in range(3):
+            if k == 0 or count == 0:
+                setpoints[k, a] = x0_des[a]
+            else:
+                setpoints[k, a] = ahead[min(k, count) - 1, a]
+    E = np.empty((N + 1, 3))
+    _pointing_errors_into(R, setpoints, E)
+
+    # c0 = w0 x I w0; f the constant input over a step, v_eq the input that holds the rate (module docstring).
+    h0, h1, h2 = inertia[0] * omega[0], inertia[1] * omega[1], inertia[2] * omega[2]
+    c = (omega[1] * h2 - omega[2] * h1, omega[2] * h0 - omega[0] * h2, omega[0] * h1 - omega[1] * h0)
+    f = np.empty(3)
+    v_eq = np.empty(3)
+    for a in range(3):
+        f[a] = (disturbance[a] + c[a]) / inertia[a]
+        v_eq[a] = (c[a] - disturbance[a]) / inertia[a]
+
+    # Dynamics rows: x_{k+1} - Phi x_k - Gamma v = gamma + (dE_k, 0); x_0 moves to the right-hand side.
+    for a in range(3):
+        gamma_e = -(F2[a, 0] * f[0] + F2[a, 1] * f[1] + F2[a, 2] * f[2])
+        gamma_w = F1[a, 0] * f[0] + F1[a, 1] * f[1] + F1[a, 2] * f[2]
+        for k in range(N):
+            lo[k * N_X + a] = gamma_e + (E[k + 1, a] - E[k, a])
+            lo[k * N_X + 3 + a] = gamma_w
+        lo[a] += E[0, a] - (F1[a, 0] * omega[0] + F1[a, 1] * omega[1] + F1[a, 2] * omega[2])
+        lo[3 + a] += Ed[a, 0] * omega[0] + Ed[a, 1] * omega[1] + Ed[a, 2] * omega[2]
+    for i in range(N * N_X):
+        hi[i] = lo[i]
+
+    # Input bounds; the first intersected with the increment from the previous moment (clipped into the new
+    # bounds: always feasible); then the increments' bounds.
+    ib = N * N_X
+    inc = ib + Nc * N_V
+    for a in range(3):
+        v_prev = min(max(last_moment[a] / inertia[a], -v_max[a]), v_max[a])
+        first[a] = max(-v_max[a], v_prev - dv_max[a])
+        first[3 + a] = min(v_max[a], v_prev + dv_max[a])
+        for j in range(Nc):
+            lo[ib + j * N_V + a] = -v_max[a]
+            hi[ib + j * N_V + a] = v_max[a]
+        lo[ib + a], hi[ib + a] = first[a], first[3 + a]
+        for j in range(Nc - 1):
+            lo[inc + j * N_V + a] = -dv_max[a]
+            hi[inc + j * N_V + a] = dv_max[a]
+        # Linear cost of the inputs: about v_eq, the first increment from v_prev.
+        for j in range(Nc):
+            qv[ib + j * N_V + a] = v_eq[a] * (-2.0 * w_accel[j * N_V + a])
+        qv[ib + a] -= 2.0 * w_jerk * v_prev
+
+    # Linear cost of the states: the rate the setpoints' motion asks for (central difference, backward at the
+    # end), with the stage weights and, on the last state, the terminal one.
+    r = np.zeros(N_X)
+    for k in range(N):
+        for a in range(3):
+            if k < N - 1:
+                r[3 + a] = (E[k + 2, a] - E[k, a]) / (2.0 * ts)
+            else:
+                r[3 + a] = (E[N, a] - E[N - 1, a]) / ts
+        for i in range(N_X):
+            if k < N - 1:
+                qv[k * N_X + i] = -2.0 * r[i] * w_stage[i]
+            else:
+                acc = 0.0
+                for j in range(N_X):
+                    acc += -2.0 * w_term[i, j] * r[j]
+                qv[k * N_X + i] = acc
+    return math.sqrt(E[0, 0] * E[0, 0] + E[0, 1] * E[0, 1] + E[0, 2] * E[0, 2])
 
 
 def lqr_cost_to_go(settings: MpcSettings) -> np.ndarray:
@@ -236,9 +365,39 @@ _PHI_WW = 11 + np.arange(9).reshape(3, 3)  # -d w_{k+1} / d w_k = -E
 _GAM_E = 20 + np.arange(9).reshape(3, 3)  # -d e_{k+1} / d v = F2
 _GAM_W = 29 + np.arange(9).reshape(3, 3)  # -d w_{k+1} / d v = -F1
 # The flat input vector of AttitudeMpc._parse: q 0-3, omega 4-6, x_des 7-9, inertia 10-12, moment limit 13-15,
-# moment-rate limit 16-18, disturbance 19-21.
-_FINITE = np.r_[0:13, 19:22]
-_LIMITS = np.r_[13:19]
+# moment-rate limit 16-18, disturbance 19-21. The checked inputs: omega, the unit x_des, inertia, v_max, dv_max,
+# the disturbance, three each.
+_N_INPUTS = 18
+_rotation_matrix = kernel(rotation_matrix)
+
+
+@kernel(signature="b1(f8[::1], f8, f8[:, ::1], f8[::1])")
+def _checked_inputs(flat: np.ndarray, ts: float, R: np.ndarray, out: np.ndarray) -> bool:
+    """False when any input is non-finite or out of its domain (limits may be +inf, never NaN or negative);
+    else the attitude's rotation matrix into R and the inputs the QP uses into `out` (above)."""
+    for i in range(22):
+        if math.isnan(flat[i]) or (math.isinf(flat[i]) and not 13 <= i < 19):
+            return False
+    for a in range(3):
+        if flat[10 + a] <= 0.0 or flat[13 + a] < 0.0 or flat[16 + a] <= 0.0:
+            return False
+    q_norm = math.sqrt(flat[0] * flat[0] + flat[1] * flat[1] + flat[2] * flat[2] + flat[3] * flat[3])
+    x_norm = math.sqrt(flat[7] * flat[7] + flat[8] * flat[8] + flat[9] * flat[9])
+    if q_norm < 1e-9 or x_norm < 1e-9:
+        return False
+    rows = _rotation_matrix((flat[0] / q_norm, flat[1] / q_norm, flat[2] / q_norm, flat[3] / q_norm))
+    for i in range(3):
+        for j in range(3):
+            R[i, j] = rows[i][j]
+    for a in range(3):
+        out[a] = flat[4 + a]
+        out[3 + a] = flat[7 + a] / x_norm
+        out[6 + a] = flat[10 + a]
+        # Infinite limits become OSQP's infinity (1e30) through the bounds; inf / I stays inf.
+        out[9 + a] = flat[13 + a] / flat[10 + a]
+        out[12 + a] = flat[16 + a] * ts / flat[10 + a]
+        out[15 + a] = flat[19 + a]
+    return True
 
 
 class AttitudeMpc:
@@ -333,6 +492,7 @@ class AttitudeMpc:
         self._l = np.zeros(self.n_con)
         self._u = np.zeros(self.n_con)
         self._q = np.zeros(self.n_var)
+        self._first = np.zeros(2 * N_V)  # the first input's bounds: (lower, upper)
         self._last_moment_n_m: np.ndarray = np.zeros(3)
         self._plan_x = np.zeros((N, N_X))
         self._plan_v = np.zeros((Nc, N_V))
@@ -362,15 +522,9 @@ class AttitudeMpc:
         return self._plan_x.copy(), self._plan_v[self._held] * self._plan_inertia
 
     # --- the QP's values -------------------------------------------------------------------------------
-    @staticmethod
-    def _linearise(omega: np.ndarray, inertia: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """K = J / I and c0 = w0 x I w0 (module docstring)."""
-        h = inertia * omega
-        J = _skew(omega) * inertia[None, :] - _skew(h)
-        return J / inertia[:, None], cross3(omega, h)
-
     def _source(self, omega: np.ndarray, inertia: np.ndarray) -> np.ndarray:
-        K, _ = self._linearise(omega, inertia)
+        K = np.empty((3, 3))
+        _jacobian(omega, inertia, K)
         E, F1, F2 = _discretise(K, self.settings.sample_time_s)
         return np.concatenate(((1.0, -1.0), F1.ravel(), (-E).ravel(), F2.ravel(), (-F1).ravel()))
 
@@ -394,23 +548,12 @@ class AttitudeMpc:
             flat = np.array([float(value) for part in parts for value in part])
         except (TypeError, ValueError):
             return None
-        # One check for everything that must be finite; limits may be +inf but never NaN or negative.
-        if not np.all(np.isfinite(flat[_FINITE])) or np.any(np.isnan(flat[_LIMITS])):
+        inputs = np.empty(_N_INPUTS)
+        R = np.empty((3, 3))
+        if not _checked_inputs(flat, self.settings.sample_time_s, R, inputs):
             return None
-        quat, omega, x_des = flat[0:4], flat[4:7], flat[7:10]
-        inertia, limit, rate_n_m_s, d = flat[10:13], flat[13:16], flat[16:19], flat[19:22]
-        if np.any(inertia <= 0.0) or np.any(limit < 0.0) or np.any(rate_n_m_s <= 0.0):
-            return None
-        q_norm = math.sqrt(float(quat @ quat))
-        x_norm = math.sqrt(float(x_des @ x_des))
-        if q_norm < 1e-9 or x_norm < 1e-9:
-            return None
-        qn = quat / q_norm
-        R = np.array(rotation_matrix((float(qn[0]), float(qn[1]), float(qn[2]), float(qn[3]))))
-        # Infinite limits become OSQP's infinity (1e30) through the bounds; inf / I stays inf.
-        v_max = limit / inertia
-        dv_max = rate_n_m_s * self.settings.sample_time_s / inertia
-        return R, omega, x_des / x_norm, inertia, v_max, dv_max, d
+        omega, x_des, inertia, v_max, dv_max, d = (inputs[i : i + 3] for i in range(0, _N_INPUTS, 3))
+        return R, omega, x_des, inertia, v_max, dv_max, d
 
     @staticmethod
     def _ahead_ok(ahead: np.ndarray) -> bool:
@@ -448,25 +591,11 @@ class AttitudeMpc:
             return MpcOutput((0.0, 0.0, 0.0), math.nan, math.nan, 0.0, 0, "rejected", False, False)
         R, omega, x0_des, inertia, v_max, dv_max, disturbance = parsed
 
-        # Reference: errors to the setpoints at t + k Ts, k = 0..N, all at the current attitude.
-        setpoints = np.empty((N + 1, 3))
-        setpoints[0] = x0_des
-        if ahead is None:
-            setpoints[1:] = x0_des
-        else:
-            count = min(len(ahead), N)
-            setpoints[1 : count + 1] = ahead[:count]
-            setpoints[count + 1 :] = ahead[count - 1]
-        E = pointing_errors_b(R, setpoints)
-        dE = np.diff(E, axis=0)  # (N, 3): the setpoint's motion over each step
-        w_ref = np.empty((N, 3))  # at the states x_1..x_N: central difference, backward at the end
-        w_ref[: N - 1] = (E[2:] - E[:-2]) / (2.0 * ts)
-        w_ref[N - 1] = dE[N - 1] / ts
-
         # Linearisation about the current rate, with the known disturbance. The Jacobian's blocks in A are
         # rewritten (and OSQP refactorises) only when K Ts moved by more than relin_tol since they were; the
-        # affine terms below (c0, the disturbance, the reference) are exact at every call.
-        K, c0 = self._linearise(omega, inertia)
+        # affine terms (c0, the disturbance, the reference: _qp_vectors) are exact at every call.
+        K = np.empty((3, 3))
+        _jacobian(omega, inertia, K)
         if self._K_used is None or float(np.max(np.abs(K - self._K_used))) * ts > s.relin_tol:
             self._K_used = K
             self._phi = _discretise(K, ts)
@@ -475,44 +604,33 @@ class AttitudeMpc:
             self._solver.update(Ax=source[self._slots])
             self.relinearisations += 1
         Ed, F1, F2 = self._phi
-        f = (disturbance + c0) / inertia
-        v_eq = (c0 - disturbance) / inertia
-        gamma = np.concatenate((-F2 @ f, F1 @ f))  # the constant input f over one step
-
-        # Dynamics rows: x_{k+1} - Phi x_k - Gamma v = gamma + (dE_k, 0); x_0 moves to the right-hand side.
-        b = np.empty((N, N_X))
-        b[:] = gamma
-        b[:, _E] += dE
-        x0 = np.concatenate((E[0], omega))
-        b[0, _E] += x0[_E] - F1 @ omega
-        b[0, _W] += Ed @ omega
-        eq = b.ravel()
-        lo, hi = self._l, self._u
-        lo[: N * N_X] = eq
-        hi[: N * N_X] = eq
-        # Input bounds; the first intersected with the increment from the previous moment (clipped into the
-        # new bounds: always feasible).
-        v_prev = np.clip(self._last_moment_n_m / inertia, -v_max, v_max)
-        lo[self._ib : self._id].reshape(Nc, N_V)[:] = -v_max
-        hi[self._ib : self._id].reshape(Nc, N_V)[:] = v_max
-        first_lo = np.maximum(-v_max, v_prev - dv_max)
-        first_hi = np.minimum(v_max, v_prev + dv_max)
-        lo[self._ib : self._ib + 3] = first_lo
-        hi[self._ib : self._ib + 3] = first_hi
-        lo[self._id :].reshape(Nc - 1, N_V)[:] = -dv_max
-        hi[self._id :].reshape(Nc - 1, N_V)[:] = dv_max
-
-        # Linear cost: rate reference, input about v_eq, first increment from v_prev.
-        qv = self._q
-        r = np.zeros((N, N_X))
-        r[:, _W] = w_ref
-        qx = -2.0 * r * self._w_stage
-        qx[N - 1] = -2.0 * self._w_term @ r[N - 1]
-        qv[: self._iv] = qx.ravel()
-        qv[self._iv :].reshape(Nc, N_V)[:] = v_eq
-        qv[self._iv :] *= -2.0 * self._w_accel
-        qv[self._iv : self._iv + 3] -= 2.0 * self._w_jerk * v_prev
-
+        lo, hi, qv, first = self._l, self._u, self._q, self._first
+        pointing = _qp_vectors(
+            R,
+            _NO_AHEAD if ahead is None else np.ascontiguousarray(ahead),
+            x0_des,
+            omega,
+            inertia,
+            v_max,
+            dv_max,
+            disturbance,
+            self._last_moment_n_m,
+            Ed,
+            F1,
+            F2,
+            self._w_stage,
+            self._w_term,
+            self._w_accel,
+            self._w_jerk,
+            ts,
+            N,
+            Nc,
+            lo,
+            hi,
+            qv,
+            first,
+        )
+        first_lo, first_hi = first[:3], first[3:]
         self._solver.update(q=qv, l=lo, u=hi)
         result = self._solver.solve()
         self.solves += 1
@@ -521,7 +639,6 @@ class AttitudeMpc:
             result.status_val == _SOLVED_INACCURATE and result.prim_res <= s.max_prim_res
         )
         accepted = solved and result.run_time_s <= s.solve_budget_s and x is not None and bool(np.all(np.isfinite(x)))
-        pointing = float(np.linalg.norm(E[0]))
         if not accepted:
             self.fallbacks += 1
             # An unfinished iterate (late, out of iterations) is a good start for the next call; a non-finite or
