@@ -127,7 +127,13 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def build_parser() -> argparse.ArgumentParser:
+# The process subcommands: their parser needs nothing of the ground station's (its import is a tenth of a
+# second of every plant's and FSW's start-up, which a lockstep flight's wall time includes).
+_PROCESS_COMMANDS = frozenset({"simulate", "plant", "fsw", "compare"})
+
+
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The whole parser; for one of _PROCESS_COMMANDS, fly and gcs without their arguments."""
     parser = argparse.ArgumentParser(prog="booster", description="Reusable-booster landing SITL over MAVLink")
     sub = parser.add_subparsers(dest="command", required=True)
 
@@ -176,18 +182,20 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_argument("--out", type=Path, required=True, help="where compare.json, compare.md and PNGs go")
     compare.set_defaults(handler=_cmd_compare)
 
-    from groundstation.launcher import add_arguments
-
     fly = sub.add_parser("fly", help="plant, flight software and ground station: one whole flight")
     gcs = sub.add_parser("gcs", help="the ground station alone, for a flight software started by hand")
-    add_arguments(fly, gcs)
+    if command not in _PROCESS_COMMANDS:
+        from groundstation.launcher import add_arguments
+
+        add_arguments(fly, gcs)
     fly.set_defaults(handler=_cmd_fly)
     gcs.set_defaults(handler=_cmd_gcs)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    words = sys.argv[1:] if argv is None else argv
+    parser = build_parser(words[0] if words else None)
     args = parser.parse_args(argv)
     if getattr(args, "speed", 1.0) <= 0:
         parser.error("--speed must be positive")
