@@ -143,16 +143,11 @@ def load(package_dir: Path) -> ModuleType | None:
     name = module_name(package_dir)
     path = _extension(directory, name)
     if path is None and not (directory / FAILED_MARKER).exists():
-        directory.parent.mkdir(parents=True, exist_ok=True)
-        with open(directory.parent / f"aot-{package_dir.name}.lock", "w") as lock:
-            fcntl.flock(lock, fcntl.LOCK_EX)  # another process may be building it: wait for its result
-            path = _extension(directory, name)
-            if path is None and not (directory / FAILED_MARKER).exists():
-                failure = _build(package_dir, directory)
-                if failure is not None:
-                    directory.mkdir(parents=True, exist_ok=True)
-                    (directory / FAILED_MARKER).write_text(failure)
-                path = _extension(directory, name)
+        try:
+            path = _locked_build(package_dir, directory, name)
+        except OSError as error:  # a cache we cannot write (a read-only tree): just in time, as numba copes
+            log.warning("the %s kernels run just in time: %s", package_dir.name, error)
+            return None
     if path is None:
         reason = (
             (directory / FAILED_MARKER).read_text()[-600:] if (directory / FAILED_MARKER).exists() else "none built"
@@ -164,6 +159,20 @@ def load(package_dir: Path) -> ModuleType | None:
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
+
+
+def _locked_build(package_dir: Path, directory: Path, name: str) -> Path | None:
+    directory.parent.mkdir(parents=True, exist_ok=True)
+    with open(directory.parent / f"aot-{package_dir.name}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # another process may be building it: wait for its result
+        path = _extension(directory, name)
+        if path is None and not (directory / FAILED_MARKER).exists():
+            failure = _build(package_dir, directory)
+            if failure is not None:
+                directory.mkdir(parents=True, exist_ok=True)
+                (directory / FAILED_MARKER).write_text(failure)
+            path = _extension(directory, name)
+    return path
 
 
 def _build_main(package_dir: Path, out_dir: Path) -> None:

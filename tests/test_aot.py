@@ -126,3 +126,25 @@ def test_a_module_that_cannot_be_built_leaves_the_kernels_just_in_time(tmp_path:
     marker = build_dir(package) / FAILED_MARKER
     assert "no_such_type" in marker.read_text()
     assert "compiling the fsw kernels" not in done.stderr  # the second process did not try again
+
+
+GOOD_KERNEL = 'from booster.jit import kernel\n\n\n@kernel(signature="f8(f8)")\ndef twice(x):\n    return 2.0 * x\n'
+
+
+def test_a_cache_that_cannot_be_written_leaves_the_kernels_just_in_time(tmp_path: Path) -> None:
+    """A file where the cache directory should be (as a read-only tree would do): no build, no crash."""
+    package = tmp_path / "fsw"
+    package.mkdir()
+    (package / "__init__.py").write_text("")
+    (package / "k.py").write_text(GOOD_KERNEL)
+    (tmp_path / ".numba_cache").write_text("not a directory")
+    (tmp_path / "booster").symlink_to(REPO / "booster")
+    env = {k: v for k, v in os.environ.items() if k not in (AOT_ENV, JIT_ENV)}
+    env["PYTHONPATH"] = str(tmp_path)
+    child = "from fsw.k import twice; print(twice(3.0), type(twice).__name__)"
+    done = subprocess.run(
+        [sys.executable, "-c", child], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout.split() == ["6.0", "CPUDispatcher"]
+    assert "run just in time" in done.stderr and "File exists" in done.stderr
