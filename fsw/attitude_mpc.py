@@ -512,9 +512,13 @@ class AttitudeMpc:
 
     def applied(self, moment_b_n_m: Sequence[float] | np.ndarray) -> None:
         """The moment actually applied this cycle (the PID's during a fallback): the next increment starts here."""
-        m = np.asarray(moment_b_n_m, dtype=float)
-        if m.shape == (3,) and np.all(np.isfinite(m)):
-            self._last_moment_n_m = m.copy()
+        # Every frame the MPC exists: three floats checked by hand cost a fifth of numpy's reductions.
+        try:
+            m0, m1, m2 = (float(m) for m in moment_b_n_m)
+        except (TypeError, ValueError):
+            return  # not three numbers
+        if math.isfinite(m0) and math.isfinite(m1) and math.isfinite(m2):
+            self._last_moment_n_m = np.array((m0, m1, m2))
 
     @property
     def prediction(self) -> tuple[np.ndarray, np.ndarray]:

@@ -13,7 +13,7 @@ import numpy as np
 from booster.frames import Vec3, body_x_ned, quat_from_euler_rad, rotation_matrix, thesis_pitch_rad, tilt_rad
 from booster.mission import Mission
 from booster.protocol import N_CHANNELS, Channel, FlightMode
-from fsw.allocation import GIMBAL, N_U, FlightCondition, PinvAllocator, QpAllocator, effectiveness
+from fsw.allocation import GIMBAL, N_U, Effectiveness, FlightCondition, PinvAllocator, QpAllocator, effectiveness
 from fsw.attitude_mpc import AttitudeMpc, MpcSettings
 from fsw.control import AttitudeController, AttitudeGains, DisturbanceObserver, attitude_gains
 from fsw.estimator import AltitudeReading, Ekf, GpsReading, ImuReading
@@ -523,7 +523,7 @@ class FlightSoftware:
             self._mpc_ok = False
             self._mpc_due_frame = self._cycles
         if mpc_usable:
-            mpc_moment = self._mpc_step(nav, out, inertia, reach, np.abs(eff.B) @ eff.rate_per_s, disturbance)
+            mpc_moment = self._mpc_step(nav, out, inertia, reach, eff, disturbance)
             if mpc_moment is not None:
                 wanted = mpc_moment  # the MPC's plan already counts the disturbance in its dynamics
                 self.out.mpc_flying = True
@@ -533,7 +533,7 @@ class FlightSoftware:
         result = allocator.allocate(wanted, eff, self.u, self.frame_dt_s)
         self.observer.applied(result.achieved_n_m)
         if self.mpc is not None:
-            self.mpc.applied(tuple(float(m) for m in result.achieved_n_m))
+            self.mpc.applied(result.achieved_n_m)
         self.u = result.u
         # The controller's own moment, as before the MPC: the PID's before the disturbance is cancelled.
         flown = wanted if self.out.mpc_flying else np.array(att.moment_b_n_m)
@@ -552,7 +552,7 @@ class FlightSoftware:
         out: GuidanceOutput,
         inertia: tuple[float, float, float],
         reach: np.ndarray,
-        reach_rate: np.ndarray,
+        eff: Effectiveness,
         disturbance: np.ndarray,
     ) -> np.ndarray | None:
         """The MPC's moment, re-solved every MPC_TS_S and held between (its QP assumes one call per sample);
@@ -567,6 +567,7 @@ class FlightSoftware:
             share = self.params["MPC_AUTH_SHARE"]
             frames = max(1, round(mpc.settings.sample_time_s / self.frame_dt_s))
             self._mpc_due_frame = self._cycles + frames
+            reach_rate = np.abs(eff.B) @ eff.rate_per_s  # on the sample's frames only, not on the held ones
             result = mpc.update(
                 nav.q_wxyz,
                 (float(nav.omega_b_rad_s[0]), float(nav.omega_b_rad_s[1]), float(nav.omega_b_rad_s[2])),
