@@ -8,6 +8,7 @@ import math
 import os
 import subprocess
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -43,8 +44,8 @@ def test_the_flight_software_loads_its_kernels_without_numba_or_llvm() -> None:
     assert seen == {"numba": False, "llvmlite": False, "kernel": "builtin_function_or_method"}
 
 
-def _bits(values: object) -> list[str]:
-    flat = np.concatenate([np.ravel(np.asarray(v, dtype=float)) for v in values])  # type: ignore[attr-defined]
+def _bits(values: Sequence[object]) -> list[str]:
+    flat = np.concatenate([np.ravel(np.asarray(v, dtype=float)) for v in values])
     return [x.hex() for x in flat.tolist()]
 
 
@@ -81,6 +82,8 @@ def test_the_compiled_estimator_is_its_source_to_the_bit() -> None:
         test_source = python_function(estimator._correction)(P, nu, H, R, 1e3, *results[1])
         # The matrix products go through BLAS in both; inv through LAPACK compiled, numpy's own call not.
         assert math.isclose(test_compiled, test_source, rel_tol=1e-12)
+        assert test_source <= 1.0  # inside the (wide) gate: the correction and the covariance were written
+        assert np.allclose(results[0][0], results[1][0], rtol=1e-10, atol=1e-15)
         assert np.allclose(results[0][1], results[1][1], rtol=1e-10, atol=1e-18)
 
 
