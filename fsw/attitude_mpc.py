@@ -51,8 +51,9 @@ import osqp
 import scipy.linalg
 import scipy.sparse as sp
 
-from booster.frames import Quat, Vec3, rotation_matrix
+from booster.frames import Quat, Vec3
 from booster.jit import kernel
+from fsw.control import rotation_matrix_kernel
 from fsw.osqp_session import OsqpSession
 
 _SOLVED = int(osqp.SolverStatus.OSQP_SOLVED)
@@ -368,7 +369,6 @@ _GAM_W = 29 + np.arange(9).reshape(3, 3)  # -d w_{k+1} / d v = -F1
 # moment-rate limit 16-18, disturbance 19-21. The checked inputs: omega, the unit x_des, inertia, v_max, dv_max,
 # the disturbance, three each.
 _N_INPUTS = 18
-_rotation_matrix = kernel(rotation_matrix)
 
 
 @kernel(signature="b1(f8[::1], f8, f8[:, ::1], f8[::1])")
@@ -385,7 +385,7 @@ def _checked_inputs(flat: np.ndarray, ts: float, R: np.ndarray, out: np.ndarray)
     x_norm = math.sqrt(flat[7] * flat[7] + flat[8] * flat[8] + flat[9] * flat[9])
     if q_norm < 1e-9 or x_norm < 1e-9:
         return False
-    rows = _rotation_matrix((flat[0] / q_norm, flat[1] / q_norm, flat[2] / q_norm, flat[3] / q_norm))
+    rows = rotation_matrix_kernel((flat[0] / q_norm, flat[1] / q_norm, flat[2] / q_norm, flat[3] / q_norm))
     for i in range(3):
         for j in range(3):
             R[i, j] = rows[i][j]

@@ -141,13 +141,14 @@ class DisturbanceObserver:
             self._last_applied = (m0, m1, m2)
 
 
-_rotation_matrix = kernel(rotation_matrix)
+# booster.frames.rotation_matrix for the FSW's compiled kernels (this one's and the attitude MPC's).
+rotation_matrix_kernel = kernel(rotation_matrix)
 
 
 @kernel(signature="UniTuple(f8, 3)(UniTuple(f8, 4), f8, f8, f8)")
 def _pointing_error(q: Quat, xn: float, xe: float, xd: float) -> tuple[float, float, float]:
     """(theta_y, theta_z, angle) of `pointing_error_b` (theta_x is always 0), in floats."""
-    r0, r1, r2 = _rotation_matrix(q)
+    r0, r1, r2 = rotation_matrix_kernel(q)
     # d = R^T x_des, normalised
     dx = r0[0] * xn + r1[0] * xe + r2[0] * xd
     dy = r0[1] * xn + r1[1] * xe + r2[1] * xd
