@@ -31,6 +31,10 @@ the new bounds first, so the QP is always feasible even when the authority shrin
 
 The sparsity pattern is built once; a call writes new values into q, l and u (the affine terms: exact every
 call) and, when the rate moved enough to change the Jacobian (relin_tol), into A, and solves warm-started.
+By default (`condensed`) OSQP gets the same QP with the states eliminated through the dynamics
+(fsw.mpc_condensing): 12 variables and 21 constraints instead of 132 and 141 at N 20, Nc 4, the Hessian dense
+and rewritten instead of A. The optimum is the same (tests/fsw/test_attitude_mpc.py); in flight a solve took
+15 iterations of 1.3 us against 25 of 5 us.
 A solve that does not converge within max_iter, converges inaccurately beyond a threshold, or exceeds its
 time budget if one is set (OSQP's own run_time) returns `fallback=True` with zero moment: the caller flies
 PID for that cycle. The budget is off by default: lockstep flights must be reproducible.
@@ -54,6 +58,13 @@ import scipy.sparse as sp
 from booster.frames import Quat, Vec3
 from booster.jit import kernel
 from fsw.control import rotation_matrix_kernel
+from fsw.mpc_condensing import (
+    N_X,  # (e_x, e_y, e_z, w_x, w_y, w_z)
+    condensed_gradient,
+    condensed_hessian,
+    hessian_size,
+    upper_triangle_pattern,
+)
 from fsw.osqp_session import OsqpSession
 
 _SOLVED = int(osqp.SolverStatus.OSQP_SOLVED)
@@ -67,10 +78,7 @@ _UNFINISHED = frozenset(
         osqp.SolverStatus.OSQP_TIME_LIMIT_REACHED,
     )
 )
-N_X = 6  # (e_x, e_y, e_z, w_x, w_y, w_z)
 N_V = 3  # (M_x, M_y, M_z) / I
-_E = slice(0, 3)
-_W = slice(3, 6)
 _NO_AHEAD = np.empty((0, 3))  # no setpoints ahead: the present one held
 _OSQP_NO_TIME_LIMIT_S = 1e10  # OSQP 1.x's own default: no limit
 _NO_INFEASIBILITY_CHECK = 1e-30  # the certificates never pass: the QP cannot be infeasible
@@ -104,6 +112,9 @@ class MpcSettings:
     # A is rewritten (a refactorisation, ~0.1 ms) when the Jacobian K Ts moved by more than this: the rate
     # prediction's relative error per step stays below it. 0: every call (pure successive linearisation).
     relin_tol: float = 1e-4
+    # The states eliminated (fsw.mpc_condensing): a dense QP over the Nc x 3 inputs, the same optimum. In flight
+    # (N 20, Nc 4: 12 variables against 132) it is the faster; False solves the sparse QP over states and inputs.
+    condensed: bool = True
 
     def __post_init__(self) -> None:
         problems = []
@@ -179,25 +190,34 @@ def _pointing_errors_into(R: np.ndarray, x_des: np.ndarray, out: np.ndarray) -> 
             out[k, 2] = 0.0
 
 
-def _discretise(K: np.ndarray, ts: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """E = exp(-K Ts), F1 = int_0^Ts exp(-K s) ds, F2 = int_0^Ts F1(s) ds, as power series in K Ts."""
-    E = np.eye(3)
-    F1 = ts * np.eye(3)
-    F2 = 0.5 * ts * ts * np.eye(3)
+@kernel(signature="void(f8[:, ::1], f8, f8[:, ::1], f8[:, ::1], f8[:, ::1])")
+def _discretise(K: np.ndarray, ts: float, E: np.ndarray, F1: np.ndarray, F2: np.ndarray) -> None:
+    """E = exp(-K Ts), F1 = int_0^Ts exp(-K s) ds, F2 = int_0^Ts F1(s) ds, as power series in K Ts, into E, F1, F2."""
     term = np.eye(3)
+    nxt = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            unit = 1.0 if i == j else 0.0
+            E[i, j] = unit
+            F1[i, j] = ts * unit
+            F2[i, j] = 0.5 * ts * ts * unit
     factorial = 1.0
     for n in range(1, _SERIES_ORDER + 1):
-        term = term @ (-K)
+        for i in range(3):
+            for j in range(3):
+                nxt[i, j] = -(term[i, 0] * K[0, j] + term[i, 1] * K[1, j] + term[i, 2] * K[2, j])
         factorial *= n
-        E = E + term * ts**n / factorial
-        F1 = F1 + term * ts ** (n + 1) / (factorial * (n + 1))
-        F2 = F2 + term * ts ** (n + 2) / (factorial * (n + 1) * (n + 2))
-    return E, F1, F2
+        for i in range(3):
+            for j in range(3):
+                term[i, j] = nxt[i, j]
+                E[i, j] += term[i, j] * ts**n / factorial
+                F1[i, j] += term[i, j] * ts ** (n + 1) / (factorial * (n + 1))
+                F2[i, j] += term[i, j] * ts ** (n + 2) / (factorial * (n + 1) * (n + 2))
 
 
-@kernel(signature="void(f8[::1], f8[::1], f8[:, ::1])")
-def _jacobian(omega: np.ndarray, inertia: np.ndarray, K: np.ndarray) -> None:
-    """K = J / I (module docstring), J = [w0]x I - [I w0]x, into K."""
+@kernel(signature="f8(f8[::1], f8[::1], f8[:, ::1], f8[:, ::1])")
+def _jacobian(omega: np.ndarray, inertia: np.ndarray, K_ref: np.ndarray, K: np.ndarray) -> float:
+    """K = J / I (module docstring), J = [w0]x I - [I w0]x, into K; returns max |K - K_ref|."""
     h0, h1, h2 = inertia[0] * omega[0], inertia[1] * omega[1], inertia[2] * omega[2]
     w0, w1, w2 = omega[0], omega[1], omega[2]
     i0, i1, i2 = inertia[0], inertia[1], inertia[2]
@@ -205,6 +225,43 @@ def _jacobian(omega: np.ndarray, inertia: np.ndarray, K: np.ndarray) -> None:
     K[0, 0], K[0, 1], K[0, 2] = 0.0, (h2 - w2 * i1) / i0, (w1 * i2 - h1) / i0
     K[1, 0], K[1, 1], K[1, 2] = (w2 * i0 - h2) / i1, 0.0, (h0 - w0 * i2) / i1
     K[2, 0], K[2, 1], K[2, 2] = (h1 - w1 * i0) / i2, (w0 * i1 - h0) / i2, 0.0
+    change = 0.0
+    for i in range(3):
+        for j in range(3):
+            change = max(change, abs(K[i, j] - K_ref[i, j]))
+    return change
+
+
+@kernel(signature="f8(f8[::1], i8, f8[::1], f8[::1], f8[::1], f8[:, ::1], b1, f8[::1], f8[::1])")
+def _plan_of(
+    x: np.ndarray,
+    iv: int,
+    first: np.ndarray,
+    inertia: np.ndarray,
+    free: np.ndarray,
+    G: np.ndarray,
+    condensed: bool,
+    moment: np.ndarray,
+    plan_x: np.ndarray,
+) -> float:
+    """The solution's plan: NaN if x has a non-finite entry; else the first moment, clipped into the first
+    input's bounds (ADMM meets them to its tolerance only), into `moment`, the predicted states (N x 6, flat)
+    into plan_x (condensed: c + G V) and |e_N| returned."""
+    for i in range(x.shape[0]):
+        if not math.isfinite(x[i]):
+            return math.nan
+    for a in range(3):
+        moment[a] = inertia[a] * min(max(x[iv + a], first[a]), first[3 + a])
+    for i in range(plan_x.shape[0]):
+        if condensed:
+            acc = free[i]
+            for j in range(G.shape[1]):
+                acc += G[i, j] * x[j]
+            plan_x[i] = acc
+        else:
+            plan_x[i] = x[i]
+    last = plan_x.shape[0] - N_X
+    return math.sqrt(plan_x[last] ** 2 + plan_x[last + 1] ** 2 + plan_x[last + 2] ** 2)
 
 
 @kernel(
@@ -406,11 +463,13 @@ class AttitudeMpc:
     def __init__(self, settings: MpcSettings) -> None:
         self.settings = s = settings
         N, Nc, ts = s.horizon, s.control_horizon, s.sample_time_s
-        self.n_var = N * N_X + Nc * N_V
-        self.n_con = N * N_X + Nc * N_V + (Nc - 1) * N_V
-        self._iv = N * N_X  # first input variable
-        self._ib = N * N_X  # first input-bound row
-        self._id = N * N_X + Nc * N_V  # first increment row
+        # The sparse layout (the condensed QP keeps its input rows and columns): every call's vectors are built
+        # in it (_qp_vectors).
+        n_var = N * N_X + Nc * N_V
+        n_con = N * N_X + Nc * N_V + (Nc - 1) * N_V
+        iv = N * N_X  # first input variable
+        ib = N * N_X  # first input-bound row
+        inc = N * N_X + Nc * N_V  # first increment row
         # Each prediction step's input: v_j until the control horizon, then the last one held.
         self._held = np.minimum(np.arange(N), Nc - 1)
 
@@ -425,7 +484,7 @@ class AttitudeMpc:
         multiplicity = np.bincount(self._held, minlength=Nc).astype(float)  # held input counted each step
         self._w_accel = ts * s.w_accel * np.repeat(multiplicity, N_V)
         self._w_jerk = s.w_jerk / ts
-        P = sp.lil_matrix((self.n_var, self.n_var))
+        P = sp.lil_matrix((n_var, n_var))
         for k in range(N - 1):
             for i in range(N_X):
                 P[k * N_X + i, k * N_X + i] = 2.0 * self._w_stage[i]
@@ -436,7 +495,7 @@ class AttitudeMpc:
                     P[last + i, last + j] = 2.0 * self._w_term[i, j]
         for j in range(Nc):
             for a in range(N_V):
-                col = self._iv + j * N_V + a
+                col = iv + j * N_V + a
                 jerk_terms = 1.0 if j == Nc - 1 else 2.0  # (v_j - v_{j-1}) and (v_{j+1} - v_j)
                 P[col, col] = 2.0 * (self._w_accel[j * N_V + a] + jerk_terms * self._w_jerk)
                 if j > 0:
@@ -444,7 +503,7 @@ class AttitudeMpc:
         P_csc = sp.csc_matrix(sp.triu(P))
 
         # --- constraints: dynamics (equalities), input bounds, input increments ---
-        pattern = _Pattern((self.n_con, self.n_var))
+        pattern = _Pattern((n_con, n_var))
         for k in range(N):
             row = k * N_X
             pattern.diagonal(row, k * N_X, N_X, _ONE)  # x_{k+1}
@@ -453,19 +512,40 @@ class AttitudeMpc:
                 pattern.diagonal(row, prev, 3, _MINUS_ONE)  # e_k, identity in Phi
                 pattern.block(row, prev + 3, _PHI_EW)
                 pattern.block(row + 3, prev + 3, _PHI_WW)
-            v = self._iv + int(self._held[k]) * N_V
+            v = iv + int(self._held[k]) * N_V
             pattern.block(row, v, _GAM_E)
             pattern.block(row + 3, v, _GAM_W)
         for j in range(Nc):
-            pattern.diagonal(self._ib + j * N_V, self._iv + j * N_V, N_V, _ONE)
+            pattern.diagonal(ib + j * N_V, iv + j * N_V, N_V, _ONE)
         for j in range(1, Nc):
-            row = self._id + (j - 1) * N_V
-            pattern.diagonal(row, self._iv + j * N_V, N_V, _ONE)
-            pattern.diagonal(row, self._iv + (j - 1) * N_V, N_V, _MINUS_ONE)
+            row = inc + (j - 1) * N_V
+            pattern.diagonal(row, iv + j * N_V, N_V, _ONE)
+            pattern.diagonal(row, iv + (j - 1) * N_V, N_V, _MINUS_ONE)
         # Set up with a representative linearisation (a slow tumble of the thesis's stage): OSQP's scaling is
         # computed from these values once; zeros would not matter to the pattern (the ids above fix it).
-        source = self._source(np.array((0.01, 0.02, 0.01)), np.array((3.8e5, 3.1e7, 3.1e7)))
-        A_csc, self._slots = pattern.csc(source)
+        phi = self._linearisation(np.array((0.01, 0.02, 0.01)), np.array((3.8e5, 3.1e7, 3.1e7)))
+        A_csc, self._slots = pattern.csc(self._a_source(phi))
+        self._P_vv: np.ndarray = np.zeros((0, 0))
+        self._G: np.ndarray = np.zeros((0, 0))
+        self._Px = np.zeros(0)
+        self._free = np.zeros(N * N_X)  # the free response c (condensed)
+        self._q_condensed = np.zeros(Nc * N_V)
+        if s.condensed:
+            # Only the input rows stay, on the input columns; the Hessian is dense and changes with the
+            # linearisation (fsw.mpc_condensing).
+            upper = P_csc.toarray()[iv:, iv:]
+            self._P_vv = np.ascontiguousarray(upper + np.triu(upper, 1).T)
+            self._G = np.zeros((N * N_X, Nc * N_V))
+            self._Px = np.zeros(hessian_size(Nc * N_V))
+            condensed_hessian(
+                phi[1], phi[0], phi[2], self._held, self._w_stage, self._w_term, self._P_vv, self._G, self._Px
+            )
+            indices, indptr = upper_triangle_pattern(Nc * N_V)
+            P_csc = sp.csc_matrix((self._Px.copy(), indices, indptr), shape=(Nc * N_V, Nc * N_V))
+            A_csc = sp.csc_matrix(A_csc[ib:, iv:])
+        self._iv = 0 if s.condensed else iv  # first input variable of the QP solved
+        self._rows = ib if s.condensed else 0  # the QP's first bound row in the sparse layout's vectors
+        self.n_var, self.n_con = P_csc.shape[0], A_csc.shape[0]
         self.nnz_P = int(P_csc.nnz)
         self.nnz_A = int(A_csc.nnz)
 
@@ -489,16 +569,19 @@ class AttitudeMpc:
             rho=s.rho,
             time_limit=s.solve_budget_s if math.isfinite(s.solve_budget_s) else _OSQP_NO_TIME_LIMIT_S,
         )
-        self._l = np.zeros(self.n_con)
-        self._u = np.zeros(self.n_con)
-        self._q = np.zeros(self.n_var)
+        self._l = np.zeros(n_con)
+        self._u = np.zeros(n_con)
+        self._q = np.zeros(n_var)
         self._first = np.zeros(2 * N_V)  # the first input's bounds: (lower, upper)
         self._last_moment_n_m: np.ndarray = np.zeros(3)
-        self._plan_x = np.zeros((N, N_X))
-        self._plan_v = np.zeros((Nc, N_V))
+        self._plan_x = np.zeros(N * N_X)  # the last accepted plan's states, flat
+        self._trial_x = np.zeros(N * N_X)  # this call's, until it is accepted
+        self._plan_solution = np.zeros(self.n_var)
         self._plan_inertia = np.ones(3)
-        self._K_used: np.ndarray | None = None  # the Jacobian A was last written with
-        self._phi = _discretise(np.zeros((3, 3)), ts)
+        self._linearised = False
+        self._K_used = np.zeros((3, 3))  # the Jacobian the QP's matrices were last written with
+        self._K = np.zeros((3, 3))  # this call's
+        self._phi = (np.eye(3), ts * np.eye(3), 0.5 * ts * ts * np.eye(3))  # (E, F1, F2) of _K_used
         self.solves = 0
         self.fallbacks = 0
         self.rejected = 0
@@ -523,13 +606,22 @@ class AttitudeMpc:
     @property
     def prediction(self) -> tuple[np.ndarray, np.ndarray]:
         """The last accepted plan: states (N, 6) at t + Ts .. t + N Ts, and moments (N, 3) from t to t + (N-1) Ts."""
-        return self._plan_x.copy(), self._plan_v[self._held] * self._plan_inertia
+        s = self.settings
+        plan_v = self._plan_solution[self._iv :].reshape(s.control_horizon, N_V)
+        return self._plan_x.reshape(s.horizon, N_X).copy(), plan_v[self._held] * self._plan_inertia
 
     # --- the QP's values -------------------------------------------------------------------------------
-    def _source(self, omega: np.ndarray, inertia: np.ndarray) -> np.ndarray:
+    def _linearisation(self, omega: np.ndarray, inertia: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         K = np.empty((3, 3))
-        _jacobian(omega, inertia, K)
-        E, F1, F2 = _discretise(K, self.settings.sample_time_s)
+        _jacobian(omega, inertia, K, K)
+        phi = (np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)))
+        _discretise(K, self.settings.sample_time_s, *phi)
+        return phi
+
+    @staticmethod
+    def _a_source(phi: tuple[np.ndarray, np.ndarray, np.ndarray]) -> np.ndarray:
+        """The sparse constraint matrix's source vector (the slots above) for a discretisation (E, F1, F2)."""
+        E, F1, F2 = phi
         return np.concatenate(((1.0, -1.0), F1.ravel(), (-E).ravel(), F2.ravel(), (-F1).ravel()))
 
     def _parse(
@@ -549,7 +641,9 @@ class AttitudeMpc:
         try:
             if tuple(len(part) for part in parts) != (4, 3, 3, 3, 3, 3, 3):
                 return None
-            flat = np.array([float(value) for part in parts for value in part])
+            flat = np.array(
+                (*q, *omega_b_rad_s, *x_des_ned, *inertia_kg_m2, *moment_limit_b_n_m, *rate, *disturbance), dtype=float
+            )
         except (TypeError, ValueError):
             return None
         inputs = np.empty(_N_INPUTS)
@@ -598,16 +692,19 @@ class AttitudeMpc:
         # Linearisation about the current rate, with the known disturbance. The Jacobian's blocks in A are
         # rewritten (and OSQP refactorises) only when K Ts moved by more than relin_tol since they were; the
         # affine terms (c0, the disturbance, the reference: _qp_vectors) are exact at every call.
-        K = np.empty((3, 3))
-        _jacobian(omega, inertia, K)
-        if self._K_used is None or float(np.max(np.abs(K - self._K_used))) * ts > s.relin_tol:
-            self._K_used = K
-            self._phi = _discretise(K, ts)
-            Ed, F1, F2 = self._phi
-            source = np.concatenate(((1.0, -1.0), F1.ravel(), (-Ed).ravel(), F2.ravel(), (-F1).ravel()))
-            self._solver.update(Ax=source[self._slots])
-            self.relinearisations += 1
         Ed, F1, F2 = self._phi
+        K = self._K
+        moved = _jacobian(omega, inertia, self._K_used, K)
+        if not self._linearised or moved * ts > s.relin_tol:
+            self._linearised = True
+            self._K_used, self._K = K, self._K_used
+            _discretise(K, ts, Ed, F1, F2)
+            if s.condensed:
+                condensed_hessian(F1, Ed, F2, self._held, self._w_stage, self._w_term, self._P_vv, self._G, self._Px)
+                self._solver.update(Px=self._Px)
+            else:
+                self._solver.update(Ax=self._a_source(self._phi)[self._slots])
+            self.relinearisations += 1
         lo, hi, qv, first = self._l, self._u, self._q, self._first
         pointing = _qp_vectors(
             R,
@@ -634,36 +731,42 @@ class AttitudeMpc:
             qv,
             first,
         )
-        first_lo, first_hi = first[:3], first[3:]
-        self._solver.update(q=qv, l=lo, u=hi)
+        if s.condensed:
+            condensed_gradient(F1, Ed, lo, qv, self._G, self._w_stage, self._w_term, self._free, self._q_condensed)
+            self._solver.update(q=self._q_condensed, l=lo[self._rows :], u=hi[self._rows :])
+        else:
+            self._solver.update(q=qv, l=lo, u=hi)
         result = self._solver.solve()
         self.solves += 1
         x = result.x
         solved = result.status_val == _SOLVED or (
             result.status_val == _SOLVED_INACCURATE and result.prim_res <= s.max_prim_res
         )
-        accepted = solved and result.run_time_s <= s.solve_budget_s and x is not None and bool(np.all(np.isfinite(x)))
-        if not accepted:
+        moment = np.empty(3)
+        end_error = (
+            math.nan
+            if x is None
+            else _plan_of(x, self._iv, first, inertia, self._free, self._G, s.condensed, moment, self._trial_x)
+        )
+        finite = not math.isnan(end_error)
+        if not (solved and result.run_time_s <= s.solve_budget_s and finite):
             self.fallbacks += 1
             # An unfinished iterate (late, out of iterations) is a good start for the next call; a non-finite or
             # infeasible one is not reused.
-            if result.status_val not in _UNFINISHED or x is None or not bool(np.all(np.isfinite(x))):
+            if result.status_val not in _UNFINISHED or not finite:
                 self._solver.warm_start(x=np.zeros(self.n_var), y=np.zeros(self.n_con))
             return MpcOutput(
                 (0.0, 0.0, 0.0), pointing, math.nan, result.run_time_s, result.iterations, result.status, True, True
             )
         assert x is not None
-        # ADMM meets the bounds to its tolerance only: the moment sent is clipped exactly.
-        v0 = np.clip(x[self._iv : self._iv + 3], first_lo, first_hi)
-        moment = inertia * v0
         self._last_moment_n_m = moment
-        self._plan_x = x[: self._iv].reshape(N, N_X).copy()
-        self._plan_v = x[self._iv :].reshape(Nc, N_V).copy()
-        self._plan_inertia = inertia.copy()
+        self._plan_x, self._trial_x = self._trial_x, self._plan_x
+        self._plan_solution = x  # a fresh array (OsqpSession.solve)
+        self._plan_inertia = inertia  # a fresh array (_parse)
         return MpcOutput(
             (float(moment[0]), float(moment[1]), float(moment[2])),
             pointing,
-            float(np.linalg.norm(self._plan_x[N - 1, _E])),
+            end_error,
             result.run_time_s,
             result.iterations,
             result.status,

@@ -15,7 +15,7 @@ import numpy as np
 
 from booster.aot import AOT_ENV, FAILED_MARKER, build_dir
 from booster.jit import JIT_ENV, python_function
-from fsw import allocation, control, estimator
+from fsw import allocation, attitude_mpc, control, estimator, mpc_condensing
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -101,6 +101,42 @@ def test_the_compiled_allocation_and_attitude_kernels_are_their_source_to_the_bi
         q = tuple(float(x) for x in rng.normal(size=4))
         x = tuple(float(v) for v in rng.normal(size=3))
         assert control._pointing_error(q, *x) == python_function(control._pointing_error)(q, *x)
+
+
+def test_the_compiled_mpc_condensing_is_its_source_to_the_bit() -> None:
+    """The attitude MPC's discretisation, condensing and plan: loops of IEEE operations, the same in both."""
+    rng = np.random.default_rng(13)
+    N, n_v = 6, 9
+    held = np.minimum(np.arange(N), 2).astype(np.int64)
+    for _ in range(10):
+        K = rng.normal(size=(3, 3)) * 0.3
+        phis = [tuple(np.empty((3, 3)) for _ in range(3)) for _ in range(2)]
+        attitude_mpc._discretise(K, 0.02, *phis[0])
+        python_function(attitude_mpc._discretise)(K, 0.02, *phis[1])
+        assert _bits(phis[0]) == _bits(phis[1])
+        E, F1, F2 = phis[0]
+        w_stage, a = np.abs(rng.normal(size=6)), rng.normal(size=(6, 6))
+        w_term, b = a @ a.T, rng.normal(size=(n_v, n_v))
+        P_vv = b @ b.T
+        hessians = [(np.empty((N * 6, n_v)), np.empty(mpc_condensing.hessian_size(n_v))) for _ in range(2)]
+        mpc_condensing.condensed_hessian(F1, E, F2, held, w_stage, w_term, P_vv, *hessians[0])
+        python_function(mpc_condensing.condensed_hessian)(F1, E, F2, held, w_stage, w_term, P_vv, *hessians[1])
+        assert _bits(hessians[0]) == _bits(hessians[1])
+        G = hessians[0][0]
+        r, q_sparse = rng.normal(size=N * 6 + 20), rng.normal(size=N * 6 + n_v)
+        gradients = [(np.empty(N * 6), np.empty(n_v)) for _ in range(2)]
+        mpc_condensing.condensed_gradient(F1, E, r, q_sparse, G, w_stage, w_term, *gradients[0])
+        python_function(mpc_condensing.condensed_gradient)(F1, E, r, q_sparse, G, w_stage, w_term, *gradients[1])
+        assert _bits(gradients[0]) == _bits(gradients[1])
+        x, first, inertia = rng.normal(size=n_v), np.array((-1.0, -0.5, -2.0, 1.0, 0.5, 2.0)), np.full(3, 3e7)
+        plans = [(np.empty(3), np.empty(N * 6)) for _ in range(2)]
+        ends = [
+            function(x, 0, first, inertia, gradients[0][0], G, True, *plan)
+            for function, plan in zip(
+                (attitude_mpc._plan_of, python_function(attitude_mpc._plan_of)), plans, strict=True
+            )
+        ]
+        assert _bits([ends[0], *plans[0]]) == _bits([ends[1], *plans[1]])
 
 
 BAD_KERNEL = (

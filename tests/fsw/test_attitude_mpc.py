@@ -106,10 +106,13 @@ def condensed_optimum(s: MpcSettings, e0: float, w0: float, v_prev: float, f: fl
     return v, states
 
 
+@pytest.mark.parametrize("condensed", [True, False])
 @pytest.mark.parametrize(
     ("horizon", "control_horizon", "terminal"), [(2, 2, False), (3, 2, False), (3, 1, True), (3, 3, True)]
 )
-def test_qp_reproduces_the_hand_checked_double_integrator(horizon: int, control_horizon: int, terminal: bool) -> None:
+def test_qp_reproduces_the_hand_checked_double_integrator(
+    horizon: int, control_horizon: int, terminal: bool, condensed: bool
+) -> None:
     """Pitch only, no gyroscopic coupling (a pitch rate about an axisymmetric body has none on pitch), limits far
     away: the unconstrained optimum in closed form. OSQP stops when its residuals are below
     eps_abs + eps_rel * scale; at 1e-10 the solution error is of that order divided by the smallest curvature
@@ -127,6 +130,7 @@ def test_qp_reproduces_the_hand_checked_double_integrator(horizon: int, control_
         eps_abs=1e-10,
         eps_rel=1e-10,
         max_iter=100_000,
+        condensed=condensed,
     )
     inertia = (2.0, 5.0, 5.0)
     e0, w0, m_prev, d = 0.3, -0.2, 1.5, 0.7  # rad, rad/s, N m, N m (pitch)
@@ -153,6 +157,61 @@ def test_the_terminal_weight_is_the_riccati_cost_to_go() -> None:
     np.testing.assert_allclose(AttitudeMpc(s).terminal_2x2, expected, rtol=1e-8)
 
 
+# --- the condensed QP against the sparse one --------------------------------------------------------------
+TIGHT = {"eps_abs": 1e-10, "eps_rel": 1e-10, "max_iter": 100_000}
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    q=unit_quats(),
+    omega=st.tuples(*[st.floats(-0.3, 0.3)] * 3),
+    target=directions(),
+    previous=st.tuples(*[st.floats(-1.0, 1.0)] * 3),
+    disturbance=st.tuples(*[st.floats(-1e6, 1e6)] * 3),
+    limited=st.booleans(),
+    ramp=st.booleans(),
+    thesis=st.booleans(),
+)
+def test_the_condensed_qp_has_the_sparse_qps_optimum(
+    inertia: tuple[float, float, float],
+    q: Quat,
+    omega: Vec3,
+    target: Vec3,
+    previous: Vec3,
+    disturbance: Vec3,
+    limited: bool,
+    ramp: bool,
+    thesis: bool,
+) -> None:
+    """The states eliminated through the dynamics (fsw.mpc_condensing) leave the same QP over the inputs: both
+    solved to 1e-10, the moments and the predicted states agree. Tumbling rates couple the axes (the Hessian's
+    off-diagonal blocks); the limits, when on, bind (the gimbal's 1e7 N m against errors up to 180 deg), and a
+    moving setpoint exercises the reference terms. The tolerance: 1e-7 rad/s2 of angular acceleration (3 N m on
+    the 3.1e7 kg m2 axes) and 1e-7 rad or rad/s in the plan, a thousand times the solvers' residuals, while a
+    wrong block of G or of the gradient moves them by 1e-3 or more."""
+    base = THESIS if thesis else OURS
+    limit = (GIMBAL_LIMIT_N_M,) * 3 if limited else (1e12,) * 3
+    rate = (GIMBAL_RATE_N_M_S,) * 3 if limited else None
+    ahead = None
+    if ramp:
+        ahead = [(math.cos(0.02 * k), 0.0, -math.sin(0.02 * k)) for k in range(1, base.horizon + 1)]
+    outs, plans = [], []
+    for condensed in (True, False):
+        mpc = AttitudeMpc(replace(base, condensed=condensed, **TIGHT))
+        mpc.applied(tuple(np.array(previous) * GIMBAL_LIMIT_N_M))
+        out = mpc.update(q, omega, target, inertia, limit, rate, disturbance, ahead)
+        assert out.valid and not out.fallback, out.status
+        outs.append(out)
+        plans.append(mpc.prediction)
+    (condensed_out, sparse_out), inertia_axes = outs, np.array(inertia)
+    np.testing.assert_allclose(
+        np.array(condensed_out.moment_b_n_m) / inertia_axes, np.array(sparse_out.moment_b_n_m) / inertia_axes, atol=1e-7
+    )
+    np.testing.assert_allclose(plans[0][0], plans[1][0], atol=1e-7)
+    np.testing.assert_allclose(plans[0][1] / inertia_axes, plans[1][1] / inertia_axes, atol=1e-7)
+    assert condensed_out.predicted_error_rad == pytest.approx(sparse_out.predicted_error_rad, abs=1e-7)
+
+
 # --- constraints on every solution --------------------------------------------------------------------
 limits = st.tuples(*[st.floats(1e3, 1e8)] * 3)
 rate_limits = st.one_of(st.none(), st.tuples(*[st.floats(1e4, 1e9)] * 3))
@@ -168,6 +227,7 @@ rate_limits = st.one_of(st.none(), st.tuples(*[st.floats(1e4, 1e9)] * 3))
     previous=st.tuples(*[st.floats(-2.0, 2.0)] * 3),
     disturbance=st.tuples(*[st.floats(-1e6, 1e6)] * 3),
     thesis=st.booleans(),
+    condensed=st.booleans(),
 )
 def test_constraints_hold_on_every_solution(
     inertia: tuple[float, float, float],
@@ -179,11 +239,12 @@ def test_constraints_hold_on_every_solution(
     previous: Vec3,
     disturbance: Vec3,
     thesis: bool,
+    condensed: bool,
 ) -> None:
     """Random states, setpoints, authorities and previous moments (up to twice the new authority: it shrank).
     The moment sent respects the bounds exactly (it is clipped into them); the whole plan respects them to
     OSQP's primal tolerance, eps_abs + eps_rel * (the largest term of the row), times 10 for margin."""
-    s = THESIS if thesis else OURS
+    s = replace(THESIS if thesis else OURS, condensed=condensed)
     mpc = AttitudeMpc(s)
     lim = np.array(limit)
     prev = np.array(previous) * lim
@@ -486,6 +547,9 @@ def test_settings_out_of_range_are_refused(changes: dict[str, object]) -> None:
 
 
 def test_sizes_follow_the_horizons() -> None:
-    mpc = AttitudeMpc(MpcSettings(horizon=20, control_horizon=4))
-    assert mpc.n_var == 20 * 6 + 4 * 3
-    assert mpc.n_con == 20 * 6 + 4 * 3 + 3 * 3
+    sparse = AttitudeMpc(MpcSettings(horizon=20, control_horizon=4, condensed=False))
+    assert sparse.n_var == 20 * 6 + 4 * 3
+    assert sparse.n_con == 20 * 6 + 4 * 3 + 3 * 3
+    condensed = AttitudeMpc(MpcSettings(horizon=20, control_horizon=4))
+    assert (condensed.n_var, condensed.n_con) == (4 * 3, 4 * 3 + 3 * 3)
+    assert condensed.nnz_P == 12 * 13 // 2  # the dense Hessian's upper triangle, zeros kept in the pattern
