@@ -57,7 +57,7 @@ import scipy.sparse as sp
 
 from booster.frames import Quat, Vec3
 from booster.jit import kernel
-from fsw.control import rotation_matrix_kernel
+from fsw.frame_kernels import quat_from_rotation_vector_kernel, quat_multiply_kernel, rotation_matrix_kernel
 from fsw.mpc_condensing import (
     N_X,  # (e_x, e_y, e_z, w_x, w_y, w_z)
     condensed_gradient,
@@ -370,6 +370,34 @@ def _qp_vectors(
     return math.sqrt(E[0, 0] * E[0, 0] + E[0, 1] * E[0, 1] + E[0, 2] * E[0, 2])
 
 
+@kernel(
+    signature="Tuple((UniTuple(f8, 4), UniTuple(f8, 3)))(UniTuple(f8, 4), UniTuple(f8, 3), UniTuple(f8, 3),"
+    " UniTuple(f8, 3), f8)"
+)
+def attitude_ahead(
+    q: Quat, omega_b_rad_s: Vec3, moment_b_n_m: Vec3, inertia_kg_m2: Vec3, dt_s: float
+) -> tuple[Quat, Vec3]:
+    """The attitude and body rate dt later under a constant moment (all of it: the controls' and the
+    disturbance): Euler's equations by Heun's method, the attitude turned by the mean rate. The state a solve
+    started now should plan from when its moment applies only then (FlightSoftware.task_control_ahead)."""
+    i0, i1, i2 = inertia_kg_m2
+    m0, m1, m2 = moment_b_n_m
+    w0, w1, w2 = omega_b_rad_s
+    # I w_dot = M - w x I w
+    a0 = (m0 - (w1 * i2 * w2 - w2 * i1 * w1)) / i0
+    a1 = (m1 - (w2 * i0 * w0 - w0 * i2 * w2)) / i1
+    a2 = (m2 - (w0 * i1 * w1 - w1 * i0 * w0)) / i2
+    p0, p1, p2 = w0 + dt_s * a0, w1 + dt_s * a1, w2 + dt_s * a2
+    b0 = (m0 - (p1 * i2 * p2 - p2 * i1 * p1)) / i0
+    b1 = (m1 - (p2 * i0 * p0 - p0 * i2 * p2)) / i1
+    b2 = (m2 - (p0 * i1 * p1 - p1 * i0 * p0)) / i2
+    n0, n1, n2 = w0 + 0.5 * dt_s * (a0 + b0), w1 + 0.5 * dt_s * (a1 + b1), w2 + 0.5 * dt_s * (a2 + b2)
+    turn = quat_from_rotation_vector_kernel((0.5 * (w0 + n0) * dt_s, 0.5 * (w1 + n1) * dt_s, 0.5 * (w2 + n2) * dt_s))
+    r = quat_multiply_kernel(q, turn)
+    norm = math.sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2] + r[3] * r[3])
+    return (r[0] / norm, r[1] / norm, r[2] / norm, r[3] / norm), (n0, n1, n2)
+
+
 def lqr_cost_to_go(settings: MpcSettings) -> np.ndarray:
     """Per-axis terminal weight (2 x 2, on (e, w)): the discrete Riccati solution of the double integrator
     e+ = e - Ts w - Ts^2/2 v, w+ = w + Ts v with the stage weights Ts diag(q_e, q_w) and Ts r_a."""
@@ -595,12 +623,17 @@ class AttitudeMpc:
 
     def applied(self, moment_b_n_m: Sequence[float] | np.ndarray) -> None:
         """The moment actually applied this cycle (the PID's during a fallback): the next increment starts here."""
-        # Every frame the MPC exists: three floats checked by hand cost a fifth of numpy's reductions.
+        # Every frame the MPC exists: three floats checked by hand cost a fifth of numpy's reductions, and the
+        # allocator's array read at once (tolist) a fifth of a generator over its numpy scalars (8 us in flight).
         try:
-            m0, m1, m2 = (float(m) for m in moment_b_n_m)
+            if isinstance(moment_b_n_m, np.ndarray) and moment_b_n_m.dtype == np.float64:
+                m0, m1, m2 = moment_b_n_m.tolist()
+            else:
+                m0, m1, m2 = (float(m) for m in moment_b_n_m)
+            finite = math.isfinite(m0) and math.isfinite(m1) and math.isfinite(m2)
         except (TypeError, ValueError):
             return  # not three numbers
-        if math.isfinite(m0) and math.isfinite(m1) and math.isfinite(m2):
+        if finite:
             self._last_moment_n_m = np.array((m0, m1, m2))
 
     @property

@@ -14,8 +14,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from booster.frames import Quat, Vec3, rotation_matrix
+from booster.frames import Quat, Vec3
 from booster.jit import kernel
+from fsw.frame_kernels import rotation_matrix_kernel
 from fsw.params import ParamStore
 
 
@@ -139,10 +140,6 @@ class DisturbanceObserver:
         m0, m1, m2 = float(moment_n_m[0]), float(moment_n_m[1]), float(moment_n_m[2])
         if math.isfinite(m0) and math.isfinite(m1) and math.isfinite(m2):
             self._last_applied = (m0, m1, m2)
-
-
-# booster.frames.rotation_matrix for the FSW's compiled kernels (this one's and the attitude MPC's).
-rotation_matrix_kernel = kernel(rotation_matrix)
 
 
 @kernel(signature="UniTuple(f8, 3)(UniTuple(f8, 4), f8, f8, f8)")

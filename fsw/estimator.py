@@ -19,6 +19,7 @@ import numpy as np
 from booster.frames import Quat, Vec3, quat_from_rotation_vector, quat_multiply, rotation_matrix
 from booster.jit import kernel
 from booster.mission import Sensors
+from fsw.frame_kernels import quat_from_rotation_vector_kernel, quat_multiply_kernel
 from fsw.vehicle_model import VehicleModel
 
 # Error-state layout (the one place that knows it)
@@ -404,10 +405,6 @@ class Ekf:
         return flags
 
 
-_quat_multiply = kernel(quat_multiply)
-_quat_from_rotation_vector = kernel(quat_from_rotation_vector)
-
-
 @kernel(
     signature="UniTuple(f8, 4)(f8[::1], f8[::1], UniTuple(f8, 4), f8[::1], f8[::1], f8[:, ::1], UniTuple(f8, 3),"
     " UniTuple(f8, 3), f8[::1], f8[::1], f8, f8, f8[::1], f8[::1], f8[:, ::1], f8[::1], f8[::1])"
@@ -455,7 +452,7 @@ def _propagate(
         acc = R[i, 0] * a_b[0] + R[i, 1] * a_b[1] + R[i, 2] * a_b[2] + (g if i == 2 else 0.0)
         p_new[i] = p[i] + v[i] * dt + 0.5 * acc * dt * dt
         v_new[i] = v[i] + acc * dt
-    step = _quat_multiply(q, _quat_from_rotation_vector((w_b[0] * dt, w_b[1] * dt, w_b[2] * dt)))
+    step = quat_multiply_kernel(q, quat_from_rotation_vector_kernel((w_b[0] * dt, w_b[1] * dt, w_b[2] * dt)))
     norm = math.sqrt(step[0] * step[0] + step[1] * step[1] + step[2] * step[2] + step[3] * step[3])
     q_new = (step[0] / norm, step[1] / norm, step[2] / norm, step[3] / norm)
     # Error-state transition: F = I plus dp/dv, dv/dtheta = -R [a]x, dv/dba = -R, dtheta/dtheta = -[w]x,

@@ -345,6 +345,7 @@ class Executive:
             Task("control_allocate", 1, 0.8, fsw.task_control_and_allocate),
             Task("command", 1, 0.1, fsw.task_command),
             Task("guide_ahead", 1, 0.2, fsw.task_guide_ahead, background=True),
+            Task("control_ahead", 1, 0.5, fsw.task_control_ahead, background=True),
             Task("predict", 1, 1.0, fsw.task_predict, background=True),
             Task("plan", 10, 5.0, fsw.task_plan, background=True),
         )
@@ -712,13 +713,16 @@ class Executive:
         }
 
     def _mpc_summary(self) -> dict[str, float | int | str]:
-        """Which controller flew, and the MPC's solves, fallbacks and solve times (zeros when PID flew)."""
+        """Which controller flew, and the MPC's solves, fallbacks, samples (how many of them were solved in the
+        frame before) and solve times (zeros when PID flew)."""
         mpc = self.fsw.mpc
         times = np.asarray(self.fsw.mpc_solve_times_s) * 1e3
         return {
             "controller": "mpc" if mpc is not None else "pid",
             "solves": mpc.solves if mpc is not None else 0,
             "fallbacks": mpc.fallbacks if mpc is not None else 0,
+            "samples": self.fsw.mpc_samples,
+            "samples_solved_ahead": self.fsw.mpc_samples_ahead,
             "solve_p50_ms": float(np.percentile(times, 50)) if times.size else 0.0,
             "solve_p99_ms": float(np.percentile(times, 99)) if times.size else 0.0,
             "solve_max_ms": float(times.max()) if times.size else 0.0,

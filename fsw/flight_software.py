@@ -14,7 +14,7 @@ from booster.frames import Vec3, body_x_ned, quat_from_euler_rad, rotation_matri
 from booster.mission import Mission
 from booster.protocol import N_CHANNELS, Channel, FlightMode
 from fsw.allocation import GIMBAL, N_U, Effectiveness, FlightCondition, PinvAllocator, QpAllocator, effectiveness
-from fsw.attitude_mpc import AttitudeMpc, MpcSettings
+from fsw.attitude_mpc import AttitudeMpc, MpcOutput, MpcSettings, attitude_ahead
 from fsw.control import AttitudeController, AttitudeGains, DisturbanceObserver, attitude_gains
 from fsw.estimator import AltitudeReading, Ekf, GpsReading, ImuReading
 from fsw.guidance import Guidance, GuidanceOutput, NavState, Sliced, along_track
@@ -80,6 +80,26 @@ class CycleOutputs:
     mpc_flying: bool = False  # the MPC's moment went to the allocator this frame (else the PID's)
 
 
+@dataclass(frozen=True, slots=True)
+class _MpcNext:
+    """What the attitude MPC's next sample, due next frame, is solved from after this frame's answer."""
+
+    inertia_kg_m2: tuple[float, float, float]
+    reach_b_n_m: np.ndarray
+    effectiveness: Effectiveness
+    disturbance_b_n_m: np.ndarray
+    applied_b_n_m: np.ndarray  # the moment allocated for the coming frame interval
+
+
+@dataclass(frozen=True, slots=True)
+class _MpcAhead:
+    """A sample solved ahead (`task_control_ahead`), for the frame `cycle` by the MPC `mpc`."""
+
+    cycle: int
+    mpc: AttitudeMpc
+    result: MpcOutput
+
+
 class FlightSoftware:
     ACTUATORS = "full"  # the actuator model this class flies (fsw.thesis_pitch: ideal_wrench)
     # Guidance for the next cycle, after the answer (`task_guide_ahead`), except in a cycle whose mode is new.
@@ -100,11 +120,15 @@ class FlightSoftware:
         self.mpc: AttitudeMpc | None = None
         self._mpc_moment: np.ndarray = np.zeros(3)
         self._mpc_due_frame = 0
+        self._mpc_next: _MpcNext | None = None
+        self._mpc_ahead: _MpcAhead | None = None
         self._predict_job: Sliced[None] | None = None
         self._predict_due_frame = 0
         self._guided_mode: FlightMode | None = None  # the mode the guidance output was made in
         self._guided_now = False  # this cycle's guidance already ran before the control
         self.mpc_solve_times_s: list[float] = []
+        self.mpc_samples = 0  # the MPC's samples flown or fallen back from (a solve ahead not used: none)
+        self.mpc_samples_ahead = 0  # of them, solved in the frame before (task_control_ahead)
         self._mpc_ok = False
         self.model = VehicleModel(mission)
         self.ekf = Ekf(mission.sensors, self.model, self.frame_dt_s)
@@ -522,6 +546,7 @@ class FlightSoftware:
             self.mpc.reset()  # its warm start and last moment are stale when it resumes
             self._mpc_ok = False
             self._mpc_due_frame = self._cycles
+            self._mpc_ahead = None
         if mpc_usable:
             mpc_moment = self._mpc_step(nav, out, inertia, reach, eff, disturbance)
             if mpc_moment is not None:
@@ -532,8 +557,13 @@ class FlightSoftware:
         allocator = self.pinv if self.params["ALLOC_PINV"] >= 0.5 else self.qp
         result = allocator.allocate(wanted, eff, self.u, self.frame_dt_s)
         self.observer.applied(result.achieved_n_m)
-        if self.mpc is not None:
+        self._mpc_next = None
+        # Only the moment before a sample matters to the MPC (its next increment starts there): on the frames
+        # between two samples the call would be overwritten unread.
+        if self.mpc is not None and self._mpc_due_frame <= self._cycles + 1:
             self.mpc.applied(result.achieved_n_m)
+            if mpc_usable and self.GUIDE_AHEAD and self._mpc_due_frame == self._cycles + 1:
+                self._mpc_next = _MpcNext(inertia, reach, eff, disturbance, result.achieved_n_m)
         self.u = result.u
         # The controller's own moment, as before the MPC: the PID's before the disturbance is cancelled.
         flown = wanted if self.out.mpc_flying else np.array(att.moment_b_n_m)
@@ -562,26 +592,70 @@ class FlightSoftware:
         mpc = self.mpc
         assert mpc is not None
         if self._cycles >= self._mpc_due_frame:
-            # MPC_AUTH_SHARE can plan on less than the summed best cases; the default is all of it: 0.35 (the
-            # PID's stop margin) saturated it in the landing burn, and the rate limit below was what mattered.
-            share = self.params["MPC_AUTH_SHARE"]
             frames = max(1, round(mpc.settings.sample_time_s / self.frame_dt_s))
             self._mpc_due_frame = self._cycles + frames
-            reach_rate = np.abs(eff.B) @ eff.rate_per_s  # on the sample's frames only, not on the held ones
-            result = mpc.update(
-                nav.q_wxyz,
-                (float(nav.omega_b_rad_s[0]), float(nav.omega_b_rad_s[1]), float(nav.omega_b_rad_s[2])),
-                out.x_des_ned,
-                inertia,
-                (float(reach[0]) * share, float(reach[1]) * share, float(reach[2]) * share),
-                (float(reach_rate[0]), float(reach_rate[1]), float(reach_rate[2])),
-                (float(disturbance[0]), float(disturbance[1]), float(disturbance[2])),
-            )
-            self.mpc_solve_times_s.append(result.solve_time_s)
+            ahead, self._mpc_ahead = self._mpc_ahead, None
+            # Solved ahead for this frame, from the guidance it flies (a new mode guides afresh: solve again).
+            self.mpc_samples += 1
+            if ahead is not None and ahead.cycle == self._cycles and ahead.mpc is mpc and not self._guided_now:
+                result = ahead.result
+                self.mpc_samples_ahead += 1
+            else:
+                limit, rate = self._mpc_limits(reach, eff)
+                result = mpc.update(
+                    nav.q_wxyz,
+                    (float(nav.omega_b_rad_s[0]), float(nav.omega_b_rad_s[1]), float(nav.omega_b_rad_s[2])),
+                    out.x_des_ned,
+                    inertia,
+                    limit,
+                    rate,
+                    (float(disturbance[0]), float(disturbance[1]), float(disturbance[2])),
+                )
+                self.mpc_solve_times_s.append(result.solve_time_s)
             self._mpc_ok = result.valid and not result.fallback
             if self._mpc_ok:
                 self._mpc_moment = np.array(result.moment_b_n_m)
         return self._mpc_moment.copy() if self._mpc_ok else None
+
+    def _mpc_limits(self, reach: np.ndarray, eff: Effectiveness) -> tuple[Vec3, Vec3]:
+        """The MPC's moment limit and moment-rate limit (body, N m and N m/s), from the allocator's reach."""
+        # MPC_AUTH_SHARE can plan on less than the summed best cases; the default is all of it: 0.35 (the
+        # PID's stop margin) saturated it in the landing burn, and the rate limit was what mattered.
+        share = self.params["MPC_AUTH_SHARE"]
+        reach_rate = np.abs(eff.B) @ eff.rate_per_s  # on the sample's frames only, not on the held ones
+        return (
+            (float(reach[0]) * share, float(reach[1]) * share, float(reach[2]) * share),
+            (float(reach_rate[0]), float(reach_rate[1]), float(reach_rate[2])),
+        )
+
+    def task_control_ahead(self) -> None:
+        """The attitude MPC's next sample, solved after the answer while the plant steps (as the guidance is,
+        `task_guide_ahead`), when the next frame is one. It plans from this frame's estimate carried one frame
+        ahead under the moment just allocated and the disturbance observed (`attitude_ahead`): where the stage
+        will be when the moment applies. In the control phase a solve cost 90 us of the lockstep's critical
+        path every sample. The next frame solves for itself when this did not run for it (the first sample, a
+        new mode, new settings)."""
+        ahead, self._mpc_next = self._mpc_next, None
+        mpc, nav, out = self.mpc, self._nav, self.out.guidance
+        if ahead is None or mpc is None or nav is None or out is None:
+            return
+        applied = ahead.applied_b_n_m
+        d = ahead.disturbance_b_n_m
+        q, omega = attitude_ahead(
+            nav.q_wxyz,
+            (float(nav.omega_b_rad_s[0]), float(nav.omega_b_rad_s[1]), float(nav.omega_b_rad_s[2])),
+            (float(applied[0] + d[0]), float(applied[1] + d[1]), float(applied[2] + d[2])),
+            ahead.inertia_kg_m2,
+            self.frame_dt_s,
+        )
+        limit, rate = self._mpc_limits(ahead.reach_b_n_m, ahead.effectiveness)
+        result = mpc.update(
+            q, omega, out.x_des_ned, ahead.inertia_kg_m2, limit, rate, (float(d[0]), float(d[1]), float(d[2]))
+        )
+        # Its moment is not applied yet: the next increment still starts from the one that is.
+        mpc.applied(applied)
+        self.mpc_solve_times_s.append(result.solve_time_s)
+        self._mpc_ahead = _MpcAhead(self._cycles + 1, mpc, result)
 
     def task_command(self) -> None:
         out = self.out.guidance
