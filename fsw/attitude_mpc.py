@@ -65,7 +65,7 @@ from fsw.mpc_condensing import (
     hessian_size,
     upper_triangle_pattern,
 )
-from fsw.osqp_session import OsqpSession
+from fsw.osqp_session import OSQP_INFTY, OsqpSession
 
 _SOLVED = int(osqp.SolverStatus.OSQP_SOLVED)
 _SOLVED_INACCURATE = int(osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
@@ -450,7 +450,7 @@ _PHI_EW = 2 + np.arange(9).reshape(3, 3)  # -d e_{k+1} / d w_k = F1
 _PHI_WW = 11 + np.arange(9).reshape(3, 3)  # -d w_{k+1} / d w_k = -E
 _GAM_E = 20 + np.arange(9).reshape(3, 3)  # -d e_{k+1} / d v = F2
 _GAM_W = 29 + np.arange(9).reshape(3, 3)  # -d w_{k+1} / d v = -F1
-# The flat input vector of AttitudeMpc._parse: q 0-3, omega 4-6, x_des 7-9, inertia 10-12, moment limit 13-15,
+# The flat input vector of AttitudeMpc._flat: q 0-3, omega 4-6, x_des 7-9, inertia 10-12, moment limit 13-15,
 # moment-rate limit 16-18, disturbance 19-21. The checked inputs: omega, the unit x_des, inertia, v_max, dv_max,
 # the disturbance, three each.
 _N_INPUTS = 18
@@ -483,6 +483,82 @@ def _checked_inputs(flat: np.ndarray, ts: float, R: np.ndarray, out: np.ndarray)
         out[12 + a] = flat[16 + a] * ts / flat[10 + a]
         out[15 + a] = flat[19 + a]
     return True
+
+
+# _prepare's answer: the inputs refused, the QP's vectors ready, or ready with the linearisation rewritten too.
+_REFUSED, _READY, _RELINEARISED = -1, 0, 1
+
+
+@kernel(
+    signature="i8(f8[::1], f8[:, ::1], f8, i8, i8, f8, b1, b1, f8[::1], f8[:, ::1], f8[::1], f8, i8[::1], f8[:, ::1],"
+    " f8[::1], f8[:, ::1], f8[:, ::1], f8[:, ::1], f8[:, ::1], f8[:, ::1], f8[:, ::1], f8[::1], f8[::1], f8[::1],"
+    " f8[::1], f8[::1], f8[::1], f8[::1], f8[::1])"
+)
+def _prepare(
+    flat: np.ndarray,
+    ahead: np.ndarray,
+    ts: float,
+    N: int,
+    Nc: int,
+    relin_tol: float,
+    linearised: bool,
+    condensed: bool,
+    w_stage: np.ndarray,
+    w_term: np.ndarray,
+    w_accel: np.ndarray,
+    w_jerk: float,
+    held: np.ndarray,
+    P_vv: np.ndarray,
+    last_moment: np.ndarray,
+    K_used: np.ndarray,
+    E: np.ndarray,
+    F1: np.ndarray,
+    F2: np.ndarray,
+    G: np.ndarray,
+    R: np.ndarray,
+    Px: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    qv: np.ndarray,
+    first: np.ndarray,
+    free: np.ndarray,
+    q_condensed: np.ndarray,
+    out: np.ndarray,
+) -> int:
+    """One call's work before the solve, in one compiled call (as six, each handing over its arrays, it cost
+    twice as much): the inputs checked, the Jacobian and, when it moved by more than relin_tol (or never was),
+    the discretisation (E, F1, F2, K_used) and the condensed G and Hessian rewritten; then the QP's vectors, the
+    bounds clamped to OSQP's infinity, and the condensed gradient. out: the checked inputs (_checked_inputs),
+    then |E_0|, then the inertia as handed to the plan."""
+    inputs = np.empty(_N_INPUTS)
+    if not _checked_inputs(flat, ts, R, inputs):
+        return _REFUSED
+    omega, x0_des, inertia = inputs[0:3].copy(), inputs[3:6].copy(), inputs[6:9].copy()
+    v_max, dv_max, disturbance = inputs[9:12].copy(), inputs[12:15].copy(), inputs[15:18].copy()
+    K = np.empty((3, 3))
+    moved = _jacobian(omega, inertia, K_used, K)
+    answer = _READY
+    if not linearised or moved * ts > relin_tol:
+        answer = _RELINEARISED
+        for i in range(3):
+            for j in range(3):
+                K_used[i, j] = K[i, j]
+        _discretise(K, ts, E, F1, F2)
+        if condensed:
+            condensed_hessian(F1, E, F2, held, w_stage, w_term, P_vv, G, Px)
+    pointing = _qp_vectors(
+        R, ahead, x0_des, omega, inertia, v_max, dv_max, disturbance, last_moment, E, F1, F2, w_stage, w_term,
+        w_accel, w_jerk, ts, N, Nc, lo, hi, qv, first,
+    )  # fmt: skip
+    for i in range(lo.shape[0]):
+        lo[i] = max(lo[i], -OSQP_INFTY)
+        hi[i] = min(hi[i], OSQP_INFTY)
+    if condensed:
+        condensed_gradient(F1, E, lo, qv, G, w_stage, w_term, free, q_condensed)
+    for i in range(_N_INPUTS):
+        out[i] = inputs[i]
+    out[_N_INPUTS] = pointing
+    return answer
 
 
 class AttitudeMpc:
@@ -601,14 +677,15 @@ class AttitudeMpc:
         self._u = np.zeros(n_con)
         self._q = np.zeros(n_var)
         self._first = np.zeros(2 * N_V)  # the first input's bounds: (lower, upper)
+        self._R = np.zeros((3, 3))  # the attitude's rotation matrix, this call's
+        self._work = np.zeros(_N_INPUTS + 1)  # _prepare's out
         self._last_moment_n_m: np.ndarray = np.zeros(3)
         self._plan_x = np.zeros(N * N_X)  # the last accepted plan's states, flat
         self._trial_x = np.zeros(N * N_X)  # this call's, until it is accepted
-        self._plan_solution = np.zeros(self.n_var)
-        self._plan_inertia = np.ones(3)
+        self._plan_solution: np.ndarray = np.zeros(self.n_var)
+        self._plan_inertia: np.ndarray = np.ones(3)
         self._linearised = False
         self._K_used = np.zeros((3, 3))  # the Jacobian the QP's matrices were last written with
-        self._K = np.zeros((3, 3))  # this call's
         self._phi = (np.eye(3), ts * np.eye(3), 0.5 * ts * ts * np.eye(3))  # (E, F1, F2) of _K_used
         self.solves = 0
         self.fallbacks = 0
@@ -657,8 +734,8 @@ class AttitudeMpc:
         E, F1, F2 = phi
         return np.concatenate(((1.0, -1.0), F1.ravel(), (-E).ravel(), F2.ravel(), (-F1).ravel()))
 
-    def _parse(
-        self,
+    @staticmethod
+    def _flat(
         q: Quat,
         omega_b_rad_s: Sequence[float] | np.ndarray,
         x_des_ned: Vec3,
@@ -666,25 +743,20 @@ class AttitudeMpc:
         moment_limit_b_n_m: tuple[float, float, float],
         moment_rate_limit_b_n_m_s: tuple[float, float, float] | None,
         disturbance_b_n_m: Sequence[float] | np.ndarray | None,
-    ) -> tuple[np.ndarray, ...] | None:
-        """The inputs as arrays, or None when any is non-finite or out of its domain (limits may be +inf)."""
+    ) -> np.ndarray | None:
+        """The inputs as one flat vector (_checked_inputs's layout), or None when one is not a vector of numbers
+        of its length; _prepare checks their values."""
         rate = (math.inf,) * 3 if moment_rate_limit_b_n_m_s is None else moment_rate_limit_b_n_m_s
         disturbance = (0.0, 0.0, 0.0) if disturbance_b_n_m is None else disturbance_b_n_m
         parts = (q, omega_b_rad_s, x_des_ned, inertia_kg_m2, moment_limit_b_n_m, rate, disturbance)
         try:
             if tuple(len(part) for part in parts) != (4, 3, 3, 3, 3, 3, 3):
                 return None
-            flat = np.array(
+            return np.array(
                 (*q, *omega_b_rad_s, *x_des_ned, *inertia_kg_m2, *moment_limit_b_n_m, *rate, *disturbance), dtype=float
             )
         except (TypeError, ValueError):
             return None
-        inputs = np.empty(_N_INPUTS)
-        R = np.empty((3, 3))
-        if not _checked_inputs(flat, self.settings.sample_time_s, R, inputs):
-            return None
-        omega, x_des, inertia, v_max, dv_max, d = (inputs[i : i + 3] for i in range(0, _N_INPUTS, 3))
-        return R, omega, x_des, inertia, v_max, dv_max, d
 
     @staticmethod
     def _ahead_ok(ahead: np.ndarray) -> bool:
@@ -708,67 +780,48 @@ class AttitudeMpc:
         limits may be inf (unconstrained); the disturbance is the moment the vehicle feels beyond M (body)."""
         s = self.settings
         N, Nc, ts = s.horizon, s.control_horizon, s.sample_time_s
-        parsed = self._parse(
+        flat = self._flat(
             q, omega_b_rad_s, x_des_ned, inertia_kg_m2, moment_limit_b_n_m, moment_rate_limit_b_n_m_s, disturbance_b_n_m
         )
-        ahead = None
+        ahead: np.ndarray = _NO_AHEAD
         if x_des_ahead_ned is not None:
             try:
-                ahead = np.asarray(x_des_ahead_ned, dtype=float)
+                ahead = np.ascontiguousarray(x_des_ahead_ned, dtype=float)
             except (TypeError, ValueError):
-                parsed = None
-        if parsed is None or (ahead is not None and not self._ahead_ok(ahead)):
+                flat = None
+            if flat is not None and not self._ahead_ok(ahead):
+                flat = None
+        work = self._work
+        answer = _REFUSED
+        if flat is not None:
+            # Linearisation about the current rate, with the known disturbance. The Jacobian's blocks (in A, or
+            # in the condensed Hessian) are rewritten, and OSQP refactorises, only when K Ts moved by more than
+            # relin_tol since they were; the affine terms (c0, the disturbance, the reference) are exact at every
+            # call.
+            Ed, F1, F2 = self._phi
+            answer = _prepare(
+                flat, ahead, ts, N, Nc, s.relin_tol, self._linearised, s.condensed, self._w_stage, self._w_term,
+                self._w_accel, self._w_jerk, self._held, self._P_vv, self._last_moment_n_m, self._K_used, Ed, F1, F2,
+                self._G, self._R, self._Px, self._l, self._u, self._q, self._first, self._free, self._q_condensed,
+                work,
+            )  # fmt: skip
+        if answer == _REFUSED:
             self.rejected += 1
             return MpcOutput((0.0, 0.0, 0.0), math.nan, math.nan, 0.0, 0, "rejected", False, False)
-        R, omega, x0_des, inertia, v_max, dv_max, disturbance = parsed
-
-        # Linearisation about the current rate, with the known disturbance. The Jacobian's blocks in A are
-        # rewritten (and OSQP refactorises) only when K Ts moved by more than relin_tol since they were; the
-        # affine terms (c0, the disturbance, the reference: _qp_vectors) are exact at every call.
-        Ed, F1, F2 = self._phi
-        K = self._K
-        moved = _jacobian(omega, inertia, self._K_used, K)
-        if not self._linearised or moved * ts > s.relin_tol:
+        if answer == _RELINEARISED:
             self._linearised = True
-            self._K_used, self._K = K, self._K_used
-            _discretise(K, ts, Ed, F1, F2)
+            self.relinearisations += 1
             if s.condensed:
-                condensed_hessian(F1, Ed, F2, self._held, self._w_stage, self._w_term, self._P_vv, self._G, self._Px)
                 self._solver.update(Px=self._Px)
             else:
                 self._solver.update(Ax=self._a_source(self._phi)[self._slots])
-            self.relinearisations += 1
-        lo, hi, qv, first = self._l, self._u, self._q, self._first
-        pointing = _qp_vectors(
-            R,
-            _NO_AHEAD if ahead is None else np.ascontiguousarray(ahead),
-            x0_des,
-            omega,
-            inertia,
-            v_max,
-            dv_max,
-            disturbance,
-            self._last_moment_n_m,
-            Ed,
-            F1,
-            F2,
-            self._w_stage,
-            self._w_term,
-            self._w_accel,
-            self._w_jerk,
-            ts,
-            N,
-            Nc,
-            lo,
-            hi,
-            qv,
-            first,
-        )
+        pointing = float(work[_N_INPUTS])
+        inertia = work[6:9].copy()
+        first = self._first
         if s.condensed:
-            condensed_gradient(F1, Ed, lo, qv, self._G, self._w_stage, self._w_term, self._free, self._q_condensed)
-            self._solver.update(q=self._q_condensed, l=lo[self._rows :], u=hi[self._rows :])
+            self._solver.update_clamped(q=self._q_condensed, l=self._l[self._rows :], u=self._u[self._rows :])
         else:
-            self._solver.update(q=qv, l=lo, u=hi)
+            self._solver.update_clamped(q=self._q, l=self._l, u=self._u)
         result = self._solver.solve()
         self.solves += 1
         x = result.x
@@ -795,7 +848,7 @@ class AttitudeMpc:
         self._last_moment_n_m = moment
         self._plan_x, self._trial_x = self._trial_x, self._plan_x
         self._plan_solution = x  # a fresh array (OsqpSession.solve)
-        self._plan_inertia = inertia  # a fresh array (_parse)
+        self._plan_inertia = inertia  # a copy of this call's
         return MpcOutput(
             (float(moment[0]), float(moment[1]), float(moment[2])),
             pointing,

@@ -121,6 +121,7 @@ class FlightSoftware:
         self._mpc_moment: np.ndarray = np.zeros(3)
         self._mpc_due_frame = 0
         self._mpc_next: _MpcNext | None = None
+        self._achieved_n_m: np.ndarray | None = None  # the moment allocated last frame
         self._mpc_ahead: _MpcAhead | None = None
         self._predict_job: Sliced[None] | None = None
         self._predict_due_frame = 0
@@ -557,13 +558,13 @@ class FlightSoftware:
         allocator = self.pinv if self.params["ALLOC_PINV"] >= 0.5 else self.qp
         result = allocator.allocate(wanted, eff, self.u, self.frame_dt_s)
         self.observer.applied(result.achieved_n_m)
+        # The MPC's next increment starts from the moment applied last: handed to it before each solve only
+        # (every frame, even while the PID flies, it cost 4 us a frame for a value overwritten unread).
+        self._achieved_n_m = result.achieved_n_m
         self._mpc_next = None
-        # Only the moment before a sample matters to the MPC (its next increment starts there): on the frames
-        # between two samples the call would be overwritten unread.
-        if self.mpc is not None and self._mpc_due_frame <= self._cycles + 1:
-            self.mpc.applied(result.achieved_n_m)
-            if mpc_usable and self.GUIDE_AHEAD and self._mpc_due_frame == self._cycles + 1:
-                self._mpc_next = _MpcNext(inertia, reach, eff, disturbance, result.achieved_n_m)
+        next_due = mpc_usable and self._mpc_due_frame == self._cycles + 1  # mpc_usable: there is an MPC
+        if next_due and self.GUIDE_AHEAD and self.params["MPC_AHEAD"] >= 0.5:
+            self._mpc_next = _MpcNext(inertia, reach, eff, disturbance, result.achieved_n_m)
         self.u = result.u
         # The controller's own moment, as before the MPC: the PID's before the disturbance is cancelled.
         flown = wanted if self.out.mpc_flying else np.array(att.moment_b_n_m)
@@ -601,6 +602,8 @@ class FlightSoftware:
                 result = ahead.result
                 self.mpc_samples_ahead += 1
             else:
+                if self._achieved_n_m is not None:
+                    mpc.applied(self._achieved_n_m)  # the last frame's
                 limit, rate = self._mpc_limits(reach, eff)
                 result = mpc.update(
                     nav.q_wxyz,
@@ -649,11 +652,10 @@ class FlightSoftware:
             self.frame_dt_s,
         )
         limit, rate = self._mpc_limits(ahead.reach_b_n_m, ahead.effectiveness)
+        mpc.applied(applied)
         result = mpc.update(
             q, omega, out.x_des_ned, ahead.inertia_kg_m2, limit, rate, (float(d[0]), float(d[1]), float(d[2]))
         )
-        # Its moment is not applied yet: the next increment still starts from the one that is.
-        mpc.applied(applied)
         self.mpc_solve_times_s.append(result.solve_time_s)
         self._mpc_ahead = _MpcAhead(self._cycles + 1, mpc, result)
 

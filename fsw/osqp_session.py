@@ -22,6 +22,7 @@ import scipy.sparse as sp
 # OSQP's infinity: the wrapper clamps bounds to it before they reach C, and so does the session.
 OSQP_INFTY = 1.0e30
 _COMPILED_CALLS = ("update_data_vec", "update_data_mat", "solve", "warm_start", "info", "solution")
+_NON_CONVEX = int(osqp.SolverStatus.OSQP_NON_CVX)  # an enum's lookup costs a microsecond a solve
 
 
 @dataclass(frozen=True, slots=True)
@@ -79,6 +80,14 @@ class OsqpSession:
         if Px is not None or Ax is not None:
             solver.update_data_mat(P_x=Px, P_i=None, A_x=Ax, A_i=None)
 
+    def update_clamped(self, *, q: np.ndarray, l: np.ndarray, u: np.ndarray) -> None:  # noqa: E741
+        """New vectors whose bounds the caller has already clamped to +-OSQP_INFTY (as `update` would)."""
+        solver = self._compiled
+        if solver is None:
+            self._public.update(q=q, l=l, u=u)
+        else:
+            solver.update_data_vec(q=q, l=l, u=u)
+
     def warm_start(self, x: np.ndarray | None = None, y: np.ndarray | None = None) -> None:
         self._public.warm_start(x=x, y=y)
 
@@ -92,7 +101,7 @@ class OsqpSession:
             solver.solve()
             info, x = solver.info, solver.solution.x
         status_val = int(info.status_val)
-        non_convex = status_val == int(osqp.SolverStatus.OSQP_NON_CVX)
+        non_convex = status_val == _NON_CONVEX
         return QpSolution(
             x=None if x is None else np.asarray(x, dtype=float),
             status_val=status_val,

@@ -135,6 +135,7 @@ _DEFS: Final = (
     ParamDef("MPC_MIN_AUTH", 0.05, 0.0, 10.0, "rad/s2", "below this pitch or yaw authority the PID flies, not the MPC"),
     ParamDef("MPC_AUTH_SHARE", 1.0, 0.05, 1.0, "", "share of the summed actuator authority the MPC plans on"),
     ParamDef("MPC_MAX_ITER", 200.0, 10.0, 10_000.0, "", "MPC OSQP iteration bound (beyond it: PID, flagged)"),
+    ParamDef("MPC_AHEAD", 1.0, 0.0, 1.0, "", "1: MPC samples solved in the frame before, from a one-frame prediction"),
     # --- allocation --------------------------------------------------------------------------------------
     ParamDef("ALLOC_PINV", 0.0, 0.0, 1.0, "", "1: pseudo-inverse baseline instead of the QP"),
     ParamDef("ALLOC_W_RATE", 1e-3, 0.0, 10.0, "", "QP weight on the change from the last command"),

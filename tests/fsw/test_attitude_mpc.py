@@ -16,8 +16,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from booster.frames import Quat, Vec3, quat_from_euler_rad
-from fsw.attitude_mpc import THESIS_SETTINGS, AttitudeMpc, MpcSettings, pointing_errors_b
+from booster.frames import Quat, Vec3, quat_from_euler_rad, quat_multiply
+from fsw.attitude_mpc import THESIS_SETTINGS, AttitudeMpc, MpcSettings, attitude_ahead, pointing_errors_b
 from fsw.control import DisturbanceObserver, pointing_error_b
 from fsw.vehicle_model import VehicleModel
 from tests.conftest import make_mission
@@ -391,6 +391,57 @@ def test_one_step_prediction_matches_the_rigid_body(inertia: tuple[float, float,
     change = float(np.linalg.norm(body.omega - omega))
     assert change > 1e-4  # something happened
     np.testing.assert_allclose(plan_x[0, 3:], body.omega, atol=0.01 * change)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    q=unit_quats(),
+    omega=st.tuples(*[st.floats(-0.5, 0.5)] * 3),
+    moment=st.tuples(*[st.floats(-1e7, 1e7)] * 3),
+)
+def test_one_frame_ahead_matches_the_rigid_body(
+    inertia: tuple[float, float, float], q: Quat, omega: Vec3, moment: Vec3
+) -> None:
+    """attitude_ahead over a 10 ms frame against the rigid body in 100 RK4 substeps. Heun's method errs in the
+    third order of the step: at these extremes (1e7 N m on the 3.8e5 kg m2 roll axis, 26 rad/s2, coupled
+    through the rates) the worst of 200 random cases was 1.6e-6 rad/s and 6e-8 rad. The tolerances are more
+    than ten times those; a wrong sign in the gyroscopic term errs by 0.1 rad/s. The quaternion stays a unit one."""
+    dt = 0.01
+    body = RigidBody(q, np.array(omega), inertia)
+    for _ in range(100):
+        body.step(np.array(moment), dt / 100)
+    q_ahead, omega_ahead = attitude_ahead(q, omega, moment, inertia, dt)
+    np.testing.assert_allclose(omega_ahead, body.omega, atol=2e-5)
+    assert math.isclose(math.sqrt(sum(c * c for c in q_ahead)), 1.0, abs_tol=1e-12)
+    conjugate = (float(body.q[0]), -float(body.q[1]), -float(body.q[2]), -float(body.q[3]))
+    difference = quat_multiply(conjugate, q_ahead)
+    angle = 2.0 * math.asin(min(1.0, math.sqrt(sum(c * c for c in difference[1:]))))
+    assert angle < 1e-6
+
+
+def test_the_applied_moment_is_where_the_next_increment_starts(inertia: tuple[float, float, float]) -> None:
+    """applied() takes three finite numbers (an array, as the allocator's, or a sequence) and ignores anything
+    else: the moment sent stays within one rate step of the last good one. The array is copied: changing it
+    later changes nothing."""
+    step = GIMBAL_RATE_N_M_S * OURS.sample_time_s
+    args = (
+        pitch_quat(0.5),
+        (0.0, 0.0, 0.0),
+        pitch_axis(1.5),
+        inertia,
+        (GIMBAL_LIMIT_N_M,) * 3,
+        (GIMBAL_RATE_N_M_S,) * 3,
+    )
+    for bad in ((math.nan, 0.0, 0.0), (1.0, 2.0), "abc", np.zeros((3, 1)), np.array((0.0, math.inf, 0.0)), None):
+        mpc = AttitudeMpc(OURS)
+        good = np.array((0.0, 5e6, 0.0))
+        mpc.applied(good)
+        good[1] = -5e6  # the MPC kept its own copy
+        mpc.applied(bad)  # type: ignore[arg-type]
+        out = mpc.update(*args)
+        assert out.valid and not out.fallback
+        # A 1 rad error asks for the whole authority: the first moment is the rate step above the 5e6 kept.
+        assert out.moment_b_n_m[1] == pytest.approx(5e6 + step, rel=1e-9), bad
 
 
 def test_the_jacobian_is_rewritten_only_when_it_moved(inertia: tuple[float, float, float]) -> None:
