@@ -41,7 +41,8 @@ PID for that cycle. The budget is off by default: lockstep flights must be repro
 Non-finite inputs are refused like fsw.control.AttitudeController does: zero moment, `valid=False`.
 
 The caller should call `update` every Ts (the QP's moment-rate rows assume one call per sample) and hold the
-moment in between.
+moment in between. A solve may start before its sample from the state predicted for it (`attitude_ahead`:
+FlightSoftware solves in the frame before, after the answer, off the lockstep's critical path).
 """
 
 from __future__ import annotations

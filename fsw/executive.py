@@ -2,9 +2,10 @@
 
 One cycle per frame, its tasks in data-flow order from one table (task, divider, budget, phase), every cycle
 timed. The control phase ends with the actuator answer; the background phase (the guidance for the next
-cycle, the impact prediction and the 10 Hz landing plan, whose results the next cycle reads) runs after it,
-while the plant steps, as a slower rate group does beside the fast one: a landing-plan solve (about 1.5 ms)
-then delays no answer, and the guidance (60-150 us a cycle) is off the lockstep's critical path.
+cycle, the attitude MPC's next sample, the impact prediction and the 10 Hz landing plan, whose results the
+next cycle reads) runs after it, while the plant steps, as a slower rate group does beside the fast one: a
+landing-plan solve (about 1.5 ms) then delays no answer, and the guidance (60-150 us a cycle) and the MPC's
+solve (about 70 us a sample) are off the lockstep's critical path.
 Lockstep: one cycle per HIL_SENSOR frame, answered with HIL_ACTUATOR_CONTROLS for that frame; a frame the
 plant resends (our answer was lost) gets the same answer again, not a second cycle. Until separation the
 frames are answered at most at the wall-clock rate, so a vehicle waiting on the pad for its operator does not

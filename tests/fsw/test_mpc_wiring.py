@@ -52,6 +52,25 @@ def test_mpc_flies_terminal_descent_and_lands() -> None:
     assert fsw.mpc is not None
     assert fsw.mpc.solves > 1000  # ~35 s of descent at 50 Hz
     assert fsw.mpc.fallbacks <= 0.01 * fsw.mpc.solves
+    # Every sample but the first of each stretch the MPC flies (and one in a frame that changes mode) is solved
+    # in the frame before, off the critical path; none is solved twice but those.
+    assert fsw.mpc_samples_ahead >= fsw.mpc_samples - 5
+    assert fsw.mpc_samples - fsw.mpc_samples_ahead >= 1  # the first sample: nothing was solved ahead for it
+    assert fsw.mpc.solves <= fsw.mpc_samples + 5
     td = run.touchdown
     assert td is not None and td.outcome == "landed", td
     assert td.vertical_speed_m_s <= 2.0 and td.horizontal_speed_m_s <= 1.0 and td.tilt_deg <= 5.0
+
+
+def test_without_the_look_ahead_each_sample_is_solved_in_its_own_frame() -> None:
+    """MPC_AHEAD 0: every sample solved in the control phase of its frame, from that frame's estimate; the
+    same mission still lands, and the touchdown differs only by what a 10 ms prediction changes (it is not
+    the same flight: the samples plan from the measured state instead of the predicted one)."""
+    mission = make_mission("terminal_descent", fsw__controller="mpc", fsw__parameters__MPC_AHEAD=0.0)
+    run = fly_inprocess(mission, 1)
+    fsw = run.executive.fsw
+    assert fsw.mpc is not None
+    assert fsw.mpc_samples > 1000 and fsw.mpc_samples_ahead == 0
+    assert fsw.mpc.solves == fsw.mpc_samples
+    td = run.touchdown
+    assert td is not None and td.outcome == "landed", td
