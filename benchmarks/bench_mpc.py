@@ -150,6 +150,9 @@ def main() -> None:
         Case("thesis Ts 0.1 N 5 Nc 2", THESIS_SETTINGS, 1e7, 2e7, 1e6),
         # Real-time mode: a 1 ms wall-clock budget; late solves fall back to the PID (load-dependent).
         Case("ours, 1 ms budget", replace(ours, solve_budget_s=1e-3), 1e7, 2e7),
+        # The same QP before its states are eliminated (fsw.mpc_condensing): what condensing saves.
+        Case("ours, sparse QP", replace(ours, condensed=False), 1e7, 2e7),
+        Case("thesis, sparse QP", replace(THESIS_SETTINGS, condensed=False), 1e7, 2e7),
     ]
     print(
         f"attitude MPC benchmark: python {platform.python_version()}, osqp {osqp.__version__}, numpy {np.__version__}"

@@ -84,6 +84,11 @@ _NO_AHEAD = np.empty((0, 3))  # no setpoints ahead: the present one held
 _OSQP_NO_TIME_LIMIT_S = 1e10  # OSQP 1.x's own default: no limit
 _NO_INFEASIBILITY_CHECK = 1e-30  # the certificates never pass: the QP cannot be infeasible
 _SERIES_ORDER = 4  # terms of the K Ts series in the discretisation (module docstring)
+# OSQP's initial ADMM step, by formulation (condensed: True). Sparse: with bounds active (saturation) 1.0 halved
+# the worst iterations of 0.1. Condensed: 1.0 ran out of 200 iterations on 2 of 4,000 samples of
+# benchmarks/bench_mpc.py's disturbed profile; 0.4 needed at most 105 there, and in flight (seed 2) 9
+# iterations on average and 35 at most, against 15.5 and 55.
+_RHO = {False: 1.0, True: 0.4}
 
 
 @dataclass(frozen=True, slots=True)
@@ -101,7 +106,7 @@ class MpcSettings:
     eps_abs: float = 1e-5
     eps_rel: float = 1e-5
     max_iter: int = 200  # warm-started it needs a few tens; a bound keeps a bad call from running on
-    rho: float = 1.0  # initial ADMM step: with bounds active (saturation) it halves the worst iterations of 0.1
+    rho: float | None = None  # initial ADMM step; None: the formulation's own (_RHO below)
     # Residuals every 5th iteration: checked every one, they were a third of the solve (in flight 227 us a solve,
     # 23 iterations; every 5th, 147 us and 25); OSQP's 25 forces 25 iterations on a solve that needs a few.
     check_termination: int = 5
@@ -135,7 +140,7 @@ class MpcSettings:
             problems.append("terminal_cost needs w_accel > 0 (the Riccati equation's input weight)")
         if not self.solve_budget_s > 0.0:
             problems.append(f"solve_budget_s = {self.solve_budget_s} must be positive (inf: no budget)")
-        if not (math.isfinite(self.rho) and self.rho > 0.0):
+        if self.rho is not None and not (math.isfinite(self.rho) and self.rho > 0.0):
             problems.append(f"rho = {self.rho} must be positive")
         if not (math.isfinite(self.relin_tol) and self.relin_tol >= 0.0):
             problems.append(f"relin_tol = {self.relin_tol} must be finite and non-negative")
@@ -671,7 +676,7 @@ class AttitudeMpc:
             eps_dual_inf=_NO_INFEASIBILITY_CHECK,
             max_iter=s.max_iter,
             check_termination=s.check_termination,
-            rho=s.rho,
+            rho=_RHO[s.condensed] if s.rho is None else s.rho,
             time_limit=s.solve_budget_s if math.isfinite(s.solve_budget_s) else _OSQP_NO_TIME_LIMIT_S,
         )
         self._l = np.zeros(n_con)

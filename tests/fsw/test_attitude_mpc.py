@@ -440,8 +440,10 @@ def test_the_applied_moment_is_where_the_next_increment_starts(inertia: tuple[fl
         mpc.applied(bad)  # type: ignore[arg-type]
         out = mpc.update(*args)
         assert out.valid and not out.fallback
-        # A 1 rad error asks for the whole authority: the first moment is the rate step above the 5e6 kept.
-        assert out.moment_b_n_m[1] == pytest.approx(5e6 + step, rel=1e-9), bad
+        # A 1 rad error asks for the whole authority: the first moment is the rate step above the 5e6 kept, to
+        # OSQP's precision (eps 1e-5 rad/s2 x Iyy 3.1e7 = 300 N m, with 20x margin); -5e6 or zero kept would
+        # be 1e7 or 5e6 away.
+        assert out.moment_b_n_m[1] == pytest.approx(5e6 + step, abs=20.0 * OURS.eps_abs * inertia[1]), bad
 
 
 def test_the_jacobian_is_rewritten_only_when_it_moved(inertia: tuple[float, float, float]) -> None:
