@@ -79,9 +79,10 @@ def test_background_tasks_run_after_the_answer_and_at_their_divider() -> None:
         executive.take_frames()
         frames.append(list(events))
         plant.advance(None)
-    # The plan's divider is 10: it runs in cycles 0 and 10, the prediction and the guidance ahead in every one.
-    assert frames[0] == [*CONTROL, "answer", "guide_ahead", "predict", "plan"]
-    assert frames[1] == [*CONTROL, "answer", "guide_ahead", "predict"]
+    # The plan's divider is 10: it runs in cycles 0 and 10, the prediction, the guidance and the MPC's sample
+    # ahead in every one (the MPC's task returns at once when there is no sample to solve).
+    assert frames[0] == [*CONTROL, "answer", "guide_ahead", "control_ahead", "predict", "plan"]
+    assert frames[1] == [*CONTROL, "answer", "guide_ahead", "control_ahead", "predict"]
     assert frames[10] == frames[0]
     stats = executive.stats
     assert stats.cycles == 11
