@@ -1,5 +1,6 @@
-"""Attitude model-predictive control: a sparse QP over a horizon, solved by OSQP at every call, linearised about
-the current state each time (the successive linearisation of the thesis's future work, section 9.1).
+"""Attitude model-predictive control: a QP over a horizon (condensed to its inputs, or sparse over states and
+inputs), solved by OSQP at every call, linearised about the current state each time (the successive
+linearisation of the thesis's future work, section 9.1).
 
 Model, per call (body axes, inertia diagonal as fsw.vehicle_model gives it):
 
@@ -34,7 +35,7 @@ call) and, when the rate moved enough to change the Jacobian (relin_tol), into A
 By default (`condensed`) OSQP gets the same QP with the states eliminated through the dynamics
 (fsw.mpc_condensing): 12 variables and 21 constraints instead of 132 and 141 at N 20, Nc 4, the Hessian dense
 and rewritten instead of A. The optimum is the same (tests/fsw/test_attitude_mpc.py); in flight a solve took
-15 iterations of 1.3 us against 25 of 5 us.
+9 iterations of 1.3 us against 25 of 5 us (seed 2).
 A solve that does not converge within max_iter, converges inaccurately beyond a threshold, or exceeds its
 time budget if one is set (OSQP's own run_time) returns `fallback=True` with zero moment: the caller flies
 PID for that cycle. The budget is off by default: lockstep flights must be reproducible.
@@ -106,7 +107,7 @@ class MpcSettings:
     eps_abs: float = 1e-5
     eps_rel: float = 1e-5
     max_iter: int = 200  # warm-started it needs a few tens; a bound keeps a bad call from running on
-    rho: float | None = None  # initial ADMM step; None: the formulation's own (_RHO below)
+    rho: float | None = None  # initial ADMM step; None: the formulation's own (_RHO above)
     # Residuals every 5th iteration: checked every one, they were a third of the solve (in flight 227 us a solve,
     # 23 iterations; every 5th, 147 us and 25); OSQP's 25 forces 25 iterations on a solve that needs a few.
     check_termination: int = 5
@@ -115,7 +116,8 @@ class MpcSettings:
     # (e.g. 1e-3) for real-time mode.
     solve_budget_s: float = math.inf
     max_prim_res: float = 1e-3  # "solved inaccurate" accepted up to this primal residual (rad, rad/s2)
-    # A is rewritten (a refactorisation, ~0.1 ms) when the Jacobian K Ts moved by more than this: the rate
+    # The linearisation's matrices (A, or the condensed Hessian) are rewritten, and OSQP refactorises, when the
+    # Jacobian K Ts moved by more than this: the rate
     # prediction's relative error per step stays below it. 0: every call (pure successive linearisation).
     relin_tol: float = 1e-4
     # The states eliminated (fsw.mpc_condensing): a dense QP over the Nc x 3 inputs, the same optimum. In flight
@@ -198,7 +200,9 @@ def _pointing_errors_into(R: np.ndarray, x_des: np.ndarray, out: np.ndarray) -> 
 
 @kernel(signature="void(f8[:, ::1], f8, f8[:, ::1], f8[:, ::1], f8[:, ::1])")
 def _discretise(K: np.ndarray, ts: float, E: np.ndarray, F1: np.ndarray, F2: np.ndarray) -> None:
-    """E = exp(-K Ts), F1 = int_0^Ts exp(-K s) ds, F2 = int_0^Ts F1(s) ds, as power series in K Ts, into E, F1, F2."""
+    """E = exp(-K Ts), F1 = int_0^Ts exp(-K s) ds, F2 = int_0^Ts F1(s) ds, as power series in K Ts, into E, F1, F2.
+    (Compiled, ts ** n is numba's repeated squaring, not libm's pow: for n >= 5 they may differ in the last bit,
+    in terms 1e-10 below the last bit of the sums they join; tests/test_aot.py holds the results to the bit.)"""
     term = np.eye(3)
     nxt = np.empty((3, 3))
     for i in range(3):
@@ -535,7 +539,7 @@ def _prepare(
     twice as much): the inputs checked, the Jacobian and, when it moved by more than relin_tol (or never was),
     the discretisation (E, F1, F2, K_used) and the condensed G and Hessian rewritten; then the QP's vectors, the
     bounds clamped to OSQP's infinity, and the condensed gradient. out: the checked inputs (_checked_inputs),
-    then |E_0|, then the inertia as handed to the plan."""
+    then |E_0|."""
     inputs = np.empty(_N_INPUTS)
     if not _checked_inputs(flat, ts, R, inputs):
         return _REFUSED
@@ -706,8 +710,8 @@ class AttitudeMpc:
 
     def applied(self, moment_b_n_m: Sequence[float] | np.ndarray) -> None:
         """The moment actually applied this cycle (the PID's during a fallback): the next increment starts here."""
-        # Every frame the MPC exists: three floats checked by hand cost a fifth of numpy's reductions, and the
-        # allocator's array read at once (tolist) a fifth of a generator over its numpy scalars (8 us in flight).
+        # Three floats checked by hand cost a fifth of numpy's reductions, and the allocator's array read at once
+        # (tolist) a fifth of a generator over its numpy scalars (8 us in flight, when it was called every frame).
         try:
             if isinstance(moment_b_n_m, np.ndarray) and moment_b_n_m.dtype == np.float64:
                 m0, m1, m2 = moment_b_n_m.tolist()

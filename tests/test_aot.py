@@ -104,7 +104,8 @@ def test_the_compiled_allocation_and_attitude_kernels_are_their_source_to_the_bi
 
 
 def test_the_compiled_mpc_condensing_is_its_source_to_the_bit() -> None:
-    """The attitude MPC's discretisation, condensing and plan: loops of IEEE operations, the same in both."""
+    """The attitude MPC's discretisation, condensing and plan: loops of the same IEEE operations in both (the
+    discretisation's ts ** n aside, which differs in the last bit of terms far below the sums' last bit)."""
     rng = np.random.default_rng(13)
     N, n_v = 6, 9
     held = np.minimum(np.arange(N), 2).astype(np.int64)

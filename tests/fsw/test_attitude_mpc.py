@@ -186,9 +186,11 @@ def test_the_condensed_qp_has_the_sparse_qps_optimum(
     """The states eliminated through the dynamics (fsw.mpc_condensing) leave the same QP over the inputs: both
     solved to 1e-10, the moments and the predicted states agree. Tumbling rates couple the axes (the Hessian's
     off-diagonal blocks); the limits, when on, bind (the gimbal's 1e7 N m against errors up to 180 deg), and a
-    moving setpoint exercises the reference terms. The tolerance: 1e-7 rad/s2 of angular acceleration (3 N m on
-    the 3.1e7 kg m2 axes) and 1e-7 rad or rad/s in the plan, a thousand times the solvers' residuals, while a
-    wrong block of G or of the gradient moves them by 1e-3 or more."""
+    moving setpoint exercises the reference terms. Each solution is off the optimum by about its residual (1e-10
+    times the problem's scale, up to 1e2 here) over the Hessian's smallest eigenvalue (at least 2 Ts w_accel,
+    0.04): 2.5e-7 at most. The tolerance, 1e-6 rad/s2 of angular acceleration (30 N m on the 3.1e7 kg m2 axes)
+    and 1e-6 rad or rad/s in the plan, leaves a factor 4 over that; a wrong block of G or of the gradient moves
+    them by 1e-3 or more (a 5 % error in the gradient's state weight moved a moment by 0.1 rad/s2)."""
     base = THESIS if thesis else OURS
     limit = (GIMBAL_LIMIT_N_M,) * 3 if limited else (1e12,) * 3
     rate = (GIMBAL_RATE_N_M_S,) * 3 if limited else None
@@ -205,11 +207,11 @@ def test_the_condensed_qp_has_the_sparse_qps_optimum(
         plans.append(mpc.prediction)
     (condensed_out, sparse_out), inertia_axes = outs, np.array(inertia)
     np.testing.assert_allclose(
-        np.array(condensed_out.moment_b_n_m) / inertia_axes, np.array(sparse_out.moment_b_n_m) / inertia_axes, atol=1e-7
+        np.array(condensed_out.moment_b_n_m) / inertia_axes, np.array(sparse_out.moment_b_n_m) / inertia_axes, atol=1e-6
     )
-    np.testing.assert_allclose(plans[0][0], plans[1][0], atol=1e-7)
-    np.testing.assert_allclose(plans[0][1] / inertia_axes, plans[1][1] / inertia_axes, atol=1e-7)
-    assert condensed_out.predicted_error_rad == pytest.approx(sparse_out.predicted_error_rad, abs=1e-7)
+    np.testing.assert_allclose(plans[0][0], plans[1][0], atol=1e-6)
+    np.testing.assert_allclose(plans[0][1] / inertia_axes, plans[1][1] / inertia_axes, atol=1e-6)
+    assert condensed_out.predicted_error_rad == pytest.approx(sparse_out.predicted_error_rad, abs=1e-6)
 
 
 # --- constraints on every solution --------------------------------------------------------------------
@@ -405,7 +407,8 @@ def test_one_frame_ahead_matches_the_rigid_body(
     """attitude_ahead over a 10 ms frame against the rigid body in 100 RK4 substeps. Heun's method errs in the
     third order of the step: at these extremes (1e7 N m on the 3.8e5 kg m2 roll axis, 26 rad/s2, coupled
     through the rates) the worst of 200 random cases was 1.6e-6 rad/s and 6e-8 rad. The tolerances are more
-    than ten times those; a wrong sign in the gyroscopic term errs by 0.1 rad/s. The quaternion stays a unit one."""
+    than ten times those; a wrong sign in the gyroscopic term errs by up to 8e-3 rad/s (the pitch-yaw coupling,
+    0.4 rad/s2 at these rates, over 10 ms). The quaternion stays a unit one."""
     dt = 0.01
     body = RigidBody(q, np.array(omega), inertia)
     for _ in range(100):
@@ -447,8 +450,8 @@ def test_the_applied_moment_is_where_the_next_increment_starts(inertia: tuple[fl
 
 
 def test_the_jacobian_is_rewritten_only_when_it_moved(inertia: tuple[float, float, float]) -> None:
-    """A rate change below relin_tol keeps A (no refactorisation) and changes the moment by a negligible amount
-    against re-linearising every call; a larger one rewrites A."""
+    """A rate change below relin_tol keeps the QP's matrices (no refactorisation) and changes the moment by a
+    negligible amount against re-linearising every call; a larger one rewrites them."""
     q, target, limit = pitch_quat(0.5), pitch_axis(0.6), (GIMBAL_LIMIT_N_M,) * 3
     lazy, eager = AttitudeMpc(OURS), AttitudeMpc(replace(OURS, relin_tol=0.0))
     for omega in ((0.05, 0.02, 0.01), (0.05 + 1e-5, 0.02, 0.01), (0.05 + 2e-5, 0.02, 0.01)):

@@ -63,9 +63,9 @@ def test_mpc_flies_terminal_descent_and_lands() -> None:
 
 
 def test_without_the_look_ahead_each_sample_is_solved_in_its_own_frame() -> None:
-    """MPC_AHEAD 0: every sample solved in the control phase of its frame, from that frame's estimate; the
-    same mission still lands, and the touchdown differs only by what a 10 ms prediction changes (it is not
-    the same flight: the samples plan from the measured state instead of the predicted one)."""
+    """MPC_AHEAD 0: every sample solved in the control phase of its frame, from that frame's estimate, and the
+    same mission still lands (not the same flight: the samples plan from the measured state, not a predicted
+    one)."""
     mission = make_mission("terminal_descent", fsw__controller="mpc", fsw__parameters__MPC_AHEAD=0.0)
     run = fly_inprocess(mission, 1)
     fsw = run.executive.fsw
