@@ -274,10 +274,7 @@ def _plan_of(
     return math.sqrt(plan_x[last] ** 2 + plan_x[last + 1] ** 2 + plan_x[last + 2] ** 2)
 
 
-@kernel(
-    signature="f8(f8[:, ::1], f8[:, ::1], f8[::1], f8[::1], f8[::1], f8[::1], f8[::1], f8[::1], f8[::1], f8[:, ::1],"
-    " f8[:, ::1], f8[:, ::1], f8[::1], f8[:, ::1], f8[::1], f8, f8, i8, i8, f8[::1], f8[::1], f8[::1], f8[::1])"
-)
+@kernel  # inside _prepare only: compiled into it, not exported
 def _qp_vectors(
     R: np.ndarray,
     ahead: np.ndarray,
@@ -466,7 +463,7 @@ _GAM_W = 29 + np.arange(9).reshape(3, 3)  # -d w_{k+1} / d v = -F1
 _N_INPUTS = 18
 
 
-@kernel(signature="b1(f8[::1], f8, f8[:, ::1], f8[::1])")
+@kernel  # inside _prepare only: compiled into it, not exported
 def _checked_inputs(flat: np.ndarray, ts: float, R: np.ndarray, out: np.ndarray) -> bool:
     """False when any input is non-finite or out of its domain (limits may be +inf, never NaN or negative);
     else the attitude's rotation matrix into R and the inputs the QP uses into `out` (above)."""

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from booster.frames import Vec3, body_x_ned, quat_from_euler_rad, rotation_matrix, thesis_pitch_rad, tilt_rad
+from booster.frames import Quat, Vec3, body_x_ned, quat_from_euler_rad, rotation_matrix, thesis_pitch_rad, tilt_rad
 from booster.mission import Mission
 from booster.protocol import N_CHANNELS, Channel, FlightMode
 from fsw.allocation import GIMBAL, N_U, Effectiveness, FlightCondition, PinvAllocator, QpAllocator, effectiveness
@@ -88,7 +88,6 @@ class _MpcNext:
     reach_b_n_m: np.ndarray
     effectiveness: Effectiveness
     disturbance_b_n_m: np.ndarray
-    applied_b_n_m: np.ndarray  # the moment allocated for the coming frame interval
 
 
 @dataclass(frozen=True, slots=True)
@@ -564,7 +563,7 @@ class FlightSoftware:
         self._mpc_next = None
         next_due = mpc_usable and self._mpc_due_frame == self._cycles + 1  # mpc_usable: there is an MPC
         if next_due and self.GUIDE_AHEAD and self.params["MPC_AHEAD"] >= 0.5:
-            self._mpc_next = _MpcNext(inertia, reach, eff, disturbance, result.achieved_n_m)
+            self._mpc_next = _MpcNext(inertia, reach, eff, disturbance)
         self.u = result.u
         # The controller's own moment, as before the MPC: the PID's before the disturbance is cancelled.
         flown = wanted if self.out.mpc_flying else np.array(att.moment_b_n_m)
@@ -602,23 +601,32 @@ class FlightSoftware:
                 result = ahead.result
                 self.mpc_samples_ahead += 1
             else:
-                if self._achieved_n_m is not None:
-                    mpc.applied(self._achieved_n_m)  # the last frame's
-                limit, rate = self._mpc_limits(reach, eff)
-                result = mpc.update(
-                    nav.q_wxyz,
-                    (float(nav.omega_b_rad_s[0]), float(nav.omega_b_rad_s[1]), float(nav.omega_b_rad_s[2])),
-                    out.x_des_ned,
-                    inertia,
-                    limit,
-                    rate,
-                    (float(disturbance[0]), float(disturbance[1]), float(disturbance[2])),
-                )
-                self.mpc_solve_times_s.append(result.solve_time_s)
+                omega = (float(nav.omega_b_rad_s[0]), float(nav.omega_b_rad_s[1]), float(nav.omega_b_rad_s[2]))
+                result = self._solve_mpc_sample(mpc, nav.q_wxyz, omega, out.x_des_ned, inertia, reach, eff, disturbance)
             self._mpc_ok = result.valid and not result.fallback
             if self._mpc_ok:
                 self._mpc_moment = np.array(result.moment_b_n_m)
         return self._mpc_moment.copy() if self._mpc_ok else None
+
+    def _solve_mpc_sample(
+        self,
+        mpc: AttitudeMpc,
+        q: Quat,
+        omega_b_rad_s: Vec3,
+        x_des_ned: Vec3,
+        inertia: tuple[float, float, float],
+        reach: np.ndarray,
+        eff: Effectiveness,
+        disturbance: np.ndarray,
+    ) -> MpcOutput:
+        """One MPC solve from the moment allocated last (its increment starts there), with the allocator's limits."""
+        if self._achieved_n_m is not None:
+            mpc.applied(self._achieved_n_m)
+        limit, rate = self._mpc_limits(reach, eff)
+        d = (float(disturbance[0]), float(disturbance[1]), float(disturbance[2]))
+        result = mpc.update(q, omega_b_rad_s, x_des_ned, inertia, limit, rate, d)
+        self.mpc_solve_times_s.append(result.solve_time_s)
+        return result
 
     def _mpc_limits(self, reach: np.ndarray, eff: Effectiveness) -> tuple[Vec3, Vec3]:
         """The MPC's moment limit and moment-rate limit (body, N m and N m/s), from the allocator's reach."""
@@ -642,7 +650,8 @@ class FlightSoftware:
         mpc, nav, out = self.mpc, self._nav, self.out.guidance
         if ahead is None or mpc is None or nav is None or out is None:
             return
-        applied = ahead.applied_b_n_m
+        applied = self._achieved_n_m  # this frame's: set with _mpc_next
+        assert applied is not None
         d = ahead.disturbance_b_n_m
         q, omega = attitude_ahead(
             nav.q_wxyz,
@@ -651,12 +660,9 @@ class FlightSoftware:
             ahead.inertia_kg_m2,
             self.frame_dt_s,
         )
-        limit, rate = self._mpc_limits(ahead.reach_b_n_m, ahead.effectiveness)
-        mpc.applied(applied)
-        result = mpc.update(
-            q, omega, out.x_des_ned, ahead.inertia_kg_m2, limit, rate, (float(d[0]), float(d[1]), float(d[2]))
+        result = self._solve_mpc_sample(
+            mpc, q, omega, out.x_des_ned, ahead.inertia_kg_m2, ahead.reach_b_n_m, ahead.effectiveness, d
         )
-        self.mpc_solve_times_s.append(result.solve_time_s)
         self._mpc_ahead = _MpcAhead(self._cycles + 1, mpc, result)
 
     def task_command(self) -> None:
