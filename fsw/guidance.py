@@ -593,7 +593,7 @@ class Guidance:
         mass = nav.mass_kg
         gate = p["GDN_GATE_H_M"]
         heights = np.linspace(gate, max(h0, gate), PLAN_PROFILE_POINTS)
-        slowness = np.array([1.0 / self.speed_profile_m_s(float(h), mass) for h in heights])
+        slowness = 1.0 / self.speed_profile_array_m_s(heights, mass)  # elementwise: the scalar profile's bits
         t_of_h = np.concatenate(([0.0], np.cumsum(0.5 * (slowness[1:] + slowness[:-1]) * np.diff(heights))))
         t_go = max(float(t_of_h[-1]), PLAN_MIN_TIME_TO_GO_S)
         dt = t_go / n

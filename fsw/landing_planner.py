@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 import osqp
 
-from fsw.qp_build import TripletPattern, lag_chain_step, landing_solver
+from fsw.qp_build import TripletPattern, lag_chain_terms, landing_solver
 
 N_STATE = 6  # p_n, p_e, v_n, v_e, a_n, a_e (a: the lean's horizontal specific force the stage has)
 N_INPUT = 2  # the lean commanded, north and east
@@ -40,6 +40,8 @@ PLAN_MIN_TIME_TO_GO_S = 1.0  # below this a plan is not re-solved (its steps wou
 POLYGON_SIDES = 8  # four directions, both signs: inscribed in the circle of the tilt limit
 _DIRECTIONS = np.array([(math.cos(k * math.pi / 4), math.sin(k * math.pi / 4)) for k in range(4)])
 _INSCRIBED = math.cos(math.pi / POLYGON_SIDES)  # the octagon inside the circle, not around it
+_DIRECTION_PAIRS = tuple((float(d[0]), float(d[1])) for d in _DIRECTIONS)
+_DYN_VALUES = 12  # A's entries of one axis's dynamics rows in a step: p (5), v (4), a (3)
 # Only a solved plan is flown: an inaccurate one may be far from its own limits; the feedback law stands in.
 _SOLVED = frozenset({int(osqp.SolverStatus.OSQP_SOLVED)})
 
@@ -196,36 +198,12 @@ class LateralPlanner:
             row += 1
         self._n_rows = row
         self._a_pattern = TripletPattern(rows, cols, (row, self.n_z))
+        self._a_template = self._constant_a_values(n)
 
-    def _values_for(self, ref: DescentReference) -> tuple[np.ndarray, np.ndarray]:
-        n, w, dt = self.steps, self.weights, ref.dt_s
-        # P (upper triangle, same order as _build), as OSQP's 1/2 z'Pz: twice the weights.
-        pv: list[float] = []
-        settle_from, share = self._settled(dt)
-        for k in range(n + 1):
-            if k > settle_from:  # the settled part's share of the touchdown weights, per step
-                wp, wv, wa = (share * w.terminal_position, share * w.terminal_velocity, share * w.terminal_lean)
-            else:
-                wp, wv, wa = (w.position if k > 0 else 0.0), 0.0, 0.0
-            pv += [2.0 * wp, 2.0 * wp, 2.0 * wv, 2.0 * wv, 2.0 * wa, 2.0 * wa]
-        for k in range(n):
-            for _ in range(N_INPUT):
-                if k > 0:
-                    pv.append(-2.0 * w.accel_change)
-                # Each input sits in two change terms (with its neighbours), the last one in one.
-                changes = 2.0 if k < n - 1 else 1.0
-                pv.append(2.0 * (self._effort_weight(float(ref.lean_effectiveness[k])) + w.accel_change * changes))
-        pv += [2.0 * w.glide_slack * 1e-2] * n
-        av: list[float] = []
-        av += [1.0] * N_STATE
-        self._disturbance_gain = np.empty((n, 3))
-        for k in range(n):
-            ad, bd = lag_chain_step(float(ref.lean_effectiveness[k]), float(ref.damping_per_s[k]), ref.lean_lag_s, dt)
-            self._disturbance_gain[k] = bd[:, 1]
-            for _ in range(2):
-                av += [ad[0, 0], ad[0, 1], ad[0, 2], bd[0, 0], -1.0]
-                av += [ad[1, 1], ad[1, 2], bd[1, 0], -1.0]
-                av += [ad[2, 2], bd[2, 0], -1.0]
+    def _constant_a_values(self, n: int) -> np.ndarray:
+        """A's values in `_build`'s order, the dynamics' left at zero: all but those are the same every solve."""
+        av: list[float] = [1.0] * N_STATE
+        av += [0.0] * (_DYN_VALUES * 2 * n)
         for _ in range(n):
             for d in _DIRECTIONS:
                 av += [float(d[0]), float(d[1])]
@@ -239,7 +217,49 @@ class LateralPlanner:
                 av += [float(d[0]), float(d[1]), -1.0]  # dir . p - s <= r
                 av += [float(d[0]), float(d[1]), 1.0]  # dir . p + s >= -r
         av += [1.0] * n
-        return np.asarray(pv), np.asarray(av)
+        return np.asarray(av)
+
+    def _values_for(self, ref: DescentReference) -> tuple[np.ndarray, np.ndarray]:
+        """P (upper triangle) and A values in `_build`'s order. Whole arrays, not lists grown a value at a
+        time (half a millisecond of each 10 Hz solve): the same products, so the same values to the bit."""
+        n, w, dt = self.steps, self.weights, ref.dt_s
+        # P, as OSQP's 1/2 z'Pz: twice the weights. States: (p, p, v, v, a, a) per step.
+        settle_from, share = self._settled(dt)
+        settled = np.arange(n + 1) > settle_from
+        wp = np.where(settled, share * w.terminal_position, w.position)
+        wp[0] = 0.0 if settle_from >= 0 else wp[0]
+        wv = np.where(settled, share * w.terminal_velocity, 0.0)
+        wa = np.where(settled, share * w.terminal_lean, 0.0)
+        states = np.repeat(np.stack((2.0 * wp, 2.0 * wv, 2.0 * wa), axis=1), 2, axis=1)
+        # Inputs: per step and axis the change term with the one before (from k = 1), then the diagonal: effort
+        # plus the two change terms it sits in (the last input in one).
+        c = np.asarray(ref.lean_effectiveness, dtype=float)
+        if w.trusted > 0.0:
+            shortfall = np.maximum(0.0, 1.0 - c / w.trusted)
+            effort = w.accel * (1.0 + w.untrusted * shortfall * shortfall)
+        else:
+            effort = np.full(n, w.accel * (1.0 + w.untrusted * 0.0 * 0.0))
+        changes = np.full(n, 2.0)
+        changes[-1] = 1.0
+        diagonal = 2.0 * (effort + w.accel_change * changes)
+        later = np.empty((n - 1, 2 * N_INPUT))
+        later[:, 0::2] = -2.0 * w.accel_change
+        later[:, 1::2] = diagonal[1:, None]
+        first = np.full(N_INPUT, diagonal[0])
+        pv = np.concatenate((states.ravel(), first, later.ravel(), np.full(n, 2.0 * w.glide_slack * 1e-2)))
+        # A: the dynamics' entries per step (both axes alike) into the constant rest.
+        dynamics = np.empty((n, _DYN_VALUES))
+        self._disturbance_gain = np.empty((n, 3))
+        damping = np.asarray(ref.damping_per_s, dtype=float).tolist()
+        for k, (c_k, k_k) in enumerate(zip(c.tolist(), damping, strict=True)):
+            t = lag_chain_terms(c_k, k_k, ref.lean_lag_s, dt)
+            self._disturbance_gain[k] = (t.big_phi_k, t.phi_k, 0.0)  # Bd's disturbance column
+            # Per axis, the p, v and a rows: Ad's upper triangle, Bd's command column, -1 on x_k+1.
+            dynamics[k] = (1.0, t.phi_k, t.c_big_psi, t.a_cmd_p, -1.0, t.e_k, t.c_psi, t.a_cmd_v, -1.0,
+                           t.e_lam, t.a_cmd_a, -1.0)  # fmt: skip
+        av = self._a_template.copy()
+        av[N_STATE : N_STATE + 2 * _DYN_VALUES * n] = np.tile(dynamics, (1, 2)).ravel()
+        return pv, av
 
     def _settled(self, dt: float) -> tuple[int, float]:
         """The last state before the settled part, and each settled state's share of the end's weights."""
@@ -278,36 +298,34 @@ class LateralPlanner:
         a_prev: np.ndarray,
         disturbance_m_s2: np.ndarray,
     ) -> tuple[np.ndarray, np.ndarray]:
+        """The rows' bounds in `_build`'s order, block by block (the same products as row by row)."""
         n, dt = self.steps, ref.dt_s
         low = np.empty(self._n_rows)
         high = np.empty(self._n_rows)
         low[:N_STATE] = high[:N_STATE] = x0
-        r = self._row_dyn
+        # x_k+1 - Ad x_k - Bd u_k = e_k: the disturbance's share of each step, per state (p, p, v, v, a, a).
         per_step = np.broadcast_to(disturbance_m_s2, (n, 2))
-        for k in range(n):
-            gain = self._disturbance_gain[k]
-            e = np.array([gain[0], gain[0], gain[1], gain[1], gain[2], gain[2]]) * np.tile(per_step[k], 3)
-            low[r : r + N_STATE] = high[r : r + N_STATE] = -e
-            r += N_STATE
-        r = self._row_lean
-        for k in range(n):
-            reach = float(ref.lean_max_m_s2[k]) * _INSCRIBED
-            low[r : r + 4], high[r : r + 4] = -reach, reach
-            r += 4
-        r = self._row_rate
-        for k in range(n):
-            step = float(ref.lean_rate_m_s3[k]) * dt
-            for i in range(N_INPUT):
-                centre = float(a_prev[i]) if k == 0 else 0.0
-                low[r], high[r] = centre - step, centre + step
-                r += 1
-        r = self._row_glide
-        for k in range(1, n + 1):
-            radius = max(float(ref.height_m[k]) * ref.glide_cot, ref.glide_floor_m)
-            for _ in range(len(_DIRECTIONS)):
-                low[r], high[r] = -np.inf, radius
-                low[r + 1], high[r + 1] = -radius, np.inf
-                r += 2
+        e = np.repeat(self._disturbance_gain, 2, axis=1) * np.tile(per_step, (1, 3))
+        r, size = self._row_dyn, N_STATE * n
+        low[r : r + size] = high[r : r + size] = -e.ravel()
+        r, size = self._row_lean, len(_DIRECTIONS) * n
+        reach = np.repeat(np.asarray(ref.lean_max_m_s2, dtype=float) * _INSCRIBED, len(_DIRECTIONS))
+        low[r : r + size], high[r : r + size] = -reach, reach
+        # The lean's rate: the first step's change from the command in force, the others' from the one before.
+        r, size = self._row_rate, N_INPUT * n
+        step = np.repeat(np.asarray(ref.lean_rate_m_s3, dtype=float) * dt, N_INPUT)
+        centre = np.zeros(size)
+        centre[:N_INPUT] = a_prev[:N_INPUT]
+        low[r : r + size], high[r : r + size] = centre - step, centre + step
+        # The glide cone, two one-sided rows per direction: dir . p - s <= radius, dir . p + s >= -radius.
+        r, size = self._row_glide, 2 * len(_DIRECTIONS) * n
+        radius = np.maximum(np.asarray(ref.height_m[1:], dtype=float) * ref.glide_cot, ref.glide_floor_m)[:, None]
+        glide_low = np.empty((n, 2 * len(_DIRECTIONS)))
+        glide_high = np.empty((n, 2 * len(_DIRECTIONS)))
+        glide_low[:, 0::2], glide_low[:, 1::2] = -np.inf, -radius
+        glide_high[:, 0::2], glide_high[:, 1::2] = radius, np.inf
+        low[r : r + size], high[r : r + size] = glide_low.ravel(), glide_high.ravel()
+        r = self._row_slack
         low[r : r + n], high[r : r + n] = 0.0, np.inf
         return low, high
 
@@ -347,8 +365,7 @@ class LateralPlanner:
         q = np.zeros(self.n_z)
         for i in range(N_INPUT):
             q[self._u(0, i)] = -2.0 * self.weights.accel_change * float(a_prev[i])
-        for k in range(1, n + 1):
-            q[self._s(k)] = self.weights.glide_slack
+        q[self._s(1) : self._s(n) + 1] = self.weights.glide_slack
         # The settled part's lean weight pulls towards the holding lean, not upright: wa |a - a_hold|^2.
         settle_from, share = self._settled(ref.dt_s)
         hold = self._hold_lean_m_s2(ref, np.asarray(disturbance_m_s2, dtype=float))
@@ -384,23 +401,33 @@ class LateralPlanner:
 def _within_limits(accel: np.ndarray, a_prev: np.ndarray, ref: DescentReference) -> np.ndarray:
     """ADMM meets the constraints to its tolerance only: the inputs flown are put exactly inside the rate
     limit and the polygon (a few mm/s^2 at most). From the previous input, which is inside both, towards the
-    rate-clipped one as far as the polygon allows: a point of both sets."""
+    rate-clipped one as far as the polygon allows: a point of both sets. In floats, not 2-vectors (0.7 ms a
+    solve): numpy's dot of two 2-vectors is the same two products and sum; its matrix-vector product is not
+    (it fuses them), so the polygon's check keeps it."""
     out = accel.copy()
-    last = np.asarray(a_prev, dtype=float)
-    for k in range(len(out)):
-        step = float(ref.lean_rate_m_s3[k]) * ref.dt_s
-        delta = np.clip(out[k], last - step, last + step) - last
-        reach = float(ref.lean_max_m_s2[k]) * _INSCRIBED
+    last_n, last_e = (float(v) for v in np.asarray(a_prev, dtype=float)[:N_INPUT])
+    steps = (np.asarray(ref.lean_rate_m_s3, dtype=float) * ref.dt_s).tolist()
+    reaches = (np.asarray(ref.lean_max_m_s2, dtype=float) * _INSCRIBED).tolist()
+    for k, (want_n, want_e) in enumerate(accel.tolist()):
+        step, reach = steps[k], reaches[k]
+        delta_n = min(max(want_n, last_n - step), last_n + step) - last_n
+        delta_e = min(max(want_e, last_e - step), last_e + step) - last_e
         t = 1.0
-        for d in _DIRECTIONS:
-            start, move = float(d @ last), float(d @ delta)
+        for d_n, d_e in _DIRECTION_PAIRS:
+            start, move = d_n * last_n + d_e * last_e, d_n * delta_n + d_e * delta_e
             limit = reach if move > 0.0 else -reach
             if move != 0.0 and abs(start + move) > reach:
                 t = min(t, max(0.0, (limit - start) / move))
-        last = last + t * delta
-        if float(np.max(np.abs(_DIRECTIONS @ last))) > reach:  # the limit itself shrank below the last input
-            last = last * (reach / float(np.max(np.abs(_DIRECTIONS @ last))))
-        out[k] = last
+        last_n, last_e = last_n + t * delta_n, last_e + t * delta_e
+        # The polygon's check in floats first: they differ from the fused products by an ulp or two, so
+        # well inside the limit neither can fail it, and only near the limit is the matrix product needed.
+        inside = max(abs(d_n * last_n + d_e * last_e) for d_n, d_e in _DIRECTION_PAIRS)
+        if inside + 1e-12 * (abs(last_n) + abs(last_e)) >= reach:
+            size = float(np.max(np.abs(_DIRECTIONS @ np.array((last_n, last_e)))))
+            if size > reach:  # the limit itself shrank below the last input
+                scale = reach / size
+                last_n, last_e = last_n * scale, last_e * scale
+        out[k, 0], out[k, 1] = last_n, last_e
     return out
 
 

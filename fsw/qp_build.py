@@ -4,6 +4,7 @@ and the exact discretisations of a damped, driven axis over a step with its inpu
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 import scipy.sparse as sp
@@ -71,7 +72,22 @@ def phi_integral(rate: float, t: float) -> float:
     return (t - phi(rate, t)) / rate if rate * t > 1e-6 else 0.5 * t * t
 
 
-def lag_chain_step(c: float, damping_per_s: float, lag_s: float, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
+class LagChainStep(NamedTuple):
+    """`lag_chain_step`'s non-constant entries, as floats: Ad = [[1, phi_k, c Psi], [0, e_k, c psi], [0, 0, e_lam]],
+    Bd = [[c (Phi_k - Psi), Phi_k], [c (phi_k - psi), phi_k], [1 - e_lam, 0]]."""
+
+    phi_k: float
+    c_big_psi: float
+    e_k: float
+    c_psi: float
+    e_lam: float
+    a_cmd_p: float  # c (Phi_k - Psi)
+    big_phi_k: float
+    a_cmd_v: float  # c (phi_k - psi)
+    a_cmd_a: float  # 1 - e_lam
+
+
+def lag_chain_terms(c: float, damping_per_s: float, lag_s: float, dt_s: float) -> LagChainStep:
     """Exact discretisation of one axis over a step: state (p, v, a), inputs (a_cmd, d) held. Closed form
     (the chain is triangular): a relaxes to a_cmd at 1/lag, v is driven by c a + d and damped at k."""
     k, lam, h = max(damping_per_s, 0.0), 1.0 / lag_s, dt_s
@@ -82,18 +98,14 @@ def lag_chain_step(c: float, damping_per_s: float, lag_s: float, dt_s: float) ->
     big_phi_k = phi_integral(k, h)
     psi = (e_lam - e_k) / (k - lam)  # int_0^h exp(-k (h - s)) exp(-lam s) ds
     big_psi = (phi(lam, h) - phi_k) / (k - lam)  # int_0^h psi
-    ad = np.array(
-        [
-            [1.0, phi_k, c * big_psi],
-            [0.0, e_k, c * psi],
-            [0.0, 0.0, e_lam],
-        ]
+    return LagChainStep(
+        phi_k, c * big_psi, e_k, c * psi, e_lam, c * (big_phi_k - big_psi), big_phi_k, c * (phi_k - psi), 1.0 - e_lam
     )
-    bd = np.array(
-        [
-            [c * (big_phi_k - big_psi), big_phi_k],
-            [c * (phi_k - psi), phi_k],
-            [1.0 - e_lam, 0.0],
-        ]
-    )
+
+
+def lag_chain_step(c: float, damping_per_s: float, lag_s: float, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """`lag_chain_terms` as the matrices (Ad, Bd) of x_k+1 = Ad x_k + Bd (a_cmd, d)."""
+    t = lag_chain_terms(c, damping_per_s, lag_s, dt_s)
+    ad = np.array([[1.0, t.phi_k, t.c_big_psi], [0.0, t.e_k, t.c_psi], [0.0, 0.0, t.e_lam]])
+    bd = np.array([[t.a_cmd_p, t.big_phi_k], [t.a_cmd_v, t.phi_k], [t.a_cmd_a, 0.0]])
     return ad, bd

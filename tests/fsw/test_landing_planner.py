@@ -18,6 +18,7 @@ from fsw.landing_planner import (
     DescentReference,
     LateralPlanner,
     PlannerWeights,
+    _within_limits,
 )
 from fsw.qp_build import lag_chain_step as _step
 
@@ -244,3 +245,51 @@ def test_the_plan_ends_at_the_handover_it_is_given() -> None:
         0.0, np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(2), ref
     )
     np.testing.assert_allclose(still.pos_m[-1], 0.0, atol=1e-3)
+
+
+def _within_limits_on_vectors(accel: np.ndarray, a_prev: np.ndarray, ref: DescentReference) -> np.ndarray:
+    """`_within_limits` as first written, on numpy 2-vectors with the polygon's matrix product every step: the
+    float version must give its bits (the flights were tuned with it)."""
+    out = accel.copy()
+    last = np.asarray(a_prev, dtype=float)
+    for k in range(len(out)):
+        step = float(ref.lean_rate_m_s3[k]) * ref.dt_s
+        delta = np.clip(out[k], last - step, last + step) - last
+        reach = float(ref.lean_max_m_s2[k]) * _INSCRIBED
+        t = 1.0
+        for d in _DIRECTIONS:
+            start, move = float(d @ last), float(d @ delta)
+            limit = reach if move > 0.0 else -reach
+            if move != 0.0 and abs(start + move) > reach:
+                t = min(t, max(0.0, (limit - start) / move))
+        last = last + t * delta
+        if float(np.max(np.abs(_DIRECTIONS @ last))) > reach:
+            last = last * (reach / float(np.max(np.abs(_DIRECTIONS @ last))))
+        out[k] = last
+    return out
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    scale=st.sampled_from([1e-3, 1.0, 3.0, 30.0]),
+    shrinking=st.booleans(),
+)
+def test_the_inputs_put_within_limits_are_those_of_the_vector_form_to_the_bit(
+    seed: int, scale: float, shrinking: bool
+) -> None:
+    """Inputs near, on and beyond both limits, and a polygon that shrinks under the last input (the case the
+    float pre-check must not skip). A check that skipped a needed rescale, or arithmetic in another order,
+    changes a bit somewhere in these 200 cases."""
+    rng = np.random.default_rng(seed)
+    n = 25
+    lean_max = np.linspace(3.0, 0.2, n) if shrinking else rng.uniform(0.5, 4.0, n)
+    ref = dataclasses.replace(
+        reference(20.0),
+        lean_max_m_s2=lean_max,
+        lean_rate_m_s3=rng.uniform(0.2, 3.0, n),
+    )
+    accel = rng.normal(size=(n, 2)) * scale
+    a_prev = rng.normal(size=2) * min(scale, 0.5)
+    fast, slow = _within_limits(accel, a_prev, ref), _within_limits_on_vectors(accel, a_prev, ref)
+    assert fast.tobytes() == slow.tobytes()
