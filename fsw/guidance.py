@@ -296,7 +296,8 @@ class Guidance:
         self.ignition: Impact | None = None  # predicted state at the landing burn's ignition
         self.steering: Steering | None = None  # the coast to the ignition and its response to a sideways push
         self.drag_scale = 1.0  # measured drag / modelled drag (aero descent)
-        self._tilt = np.zeros(2)  # aero steering: nose offset from retrograde, horizontal NED (tan of angle)
+        # aero steering: nose offset from retrograde, horizontal NED (tan of angle)
+        self._tilt: np.ndarray = np.zeros(2)
         # Body normal force per radian of angle of attack near axial flow (per unit dynamic pressure): the
         # lift ramp's slope below eq. 20's range plus CD0 (the vehicle file's coefficients).
         aero = model.body_aero
@@ -418,35 +419,53 @@ class Guidance:
         p = self.params
         self.observe_drag(nav, dt_s)
         self.observe_wind(nav, dt_s)
-        axis = retrograde(nav)
+        # In floats (numpy's calls on 2- and 3-vectors were half of this 100 Hz task), in numpy's order: its
+        # dot of a 3-vector is the running sum of the products, so every value keeps its bits.
+        a_n, a_e, a_d = retrograde(nav).tolist()
         steering = self.steering
-        wanted = np.zeros(2)
+        wanted_n = wanted_e = 0.0
         if steering is not None:
             # Per axis: the constant and ramping pushes that bring the coast to the target, stopped sideways; the
             # constant one is flown. Cramer's rule on the 2 x 2 response (numpy's solve cost 30 us a cycle).
             (r_pc, r_pr), (r_vc, r_vr) = steering.response.tolist()
             det = r_pc * r_vr - r_pr * r_vc
             if det != 0.0:
-                miss_p = self.target_ned_m[:2] - steering.pos_ned_m[:2]
-                miss_v = -steering.vel_ned_m_s[:2]
-                wanted = p["GDN_AERO_K"] * (r_vr * miss_p - r_pr * miss_v) / det
-        miss_m = vector_norm(self.impact_error_m())
-        size = vector_norm(wanted)
+                target_n, target_e = self.target_ned_m[:2].tolist()
+                end_n, end_e = steering.pos_ned_m[:2].tolist()
+                end_vn, end_ve = steering.vel_ned_m_s[:2].tolist()
+                gain = p["GDN_AERO_K"]
+                wanted_n = gain * (r_vr * (target_n - end_n) - r_pr * -end_vn) / det
+                wanted_e = gain * (r_vr * (target_e - end_e) - r_pr * -end_ve) / det
+        miss_m = 0.0
+        if self.impact_ned_m is not None:
+            miss_n, miss_e = (self.target_ned_m[:2] - self.impact_ned_m[:2]).tolist()
+            miss_m = math.sqrt(miss_n * miss_n + miss_e * miss_e)
+        size = math.sqrt(wanted_n * wanted_n + wanted_e * wanted_e)
         if size > p["GDN_AERO_MAXACC"]:
-            wanted *= p["GDN_AERO_MAXACC"] / size
+            scale = p["GDN_AERO_MAXACC"] / size
+            wanted_n, wanted_e = wanted_n * scale, wanted_e * scale
         # Only the push across the flow is the steering's: the drag along it is in the prediction already.
-        along = -axis
-        wanted_3 = np.array([wanted[0], wanted[1], 0.0])
-        wanted_3 -= float(wanted_3 @ along) * along
-        felt_3 = nav.specific_force_ned_m_s2 - float(nav.specific_force_ned_m_s2 @ along) * along
+        along_n, along_e, along_d = -a_n, -a_e, -a_d
+        dot = wanted_n * along_n + wanted_e * along_e + 0.0 * along_d
+        across_n, across_e = wanted_n - dot * along_n, wanted_e - dot * along_e
+        f_n, f_e, f_d = nav.specific_force_ned_m_s2.tolist()
+        dot = f_n * along_n + f_e * along_e + f_d * along_d
+        felt_n, felt_e = f_n - dot * along_n, f_e - dot * along_e
+        tilt_n, tilt_e = self._tilt.tolist()
         if miss_m > 0.0 and self.impact_ned_m is not None:
-            self._tilt = self._tilt - p["GDN_AERO_KI"] * (wanted_3 - felt_3)[:2] * dt_s
+            ki = p["GDN_AERO_KI"]
+            tilt_n = tilt_n - ki * (across_n - felt_n) * dt_s
+            tilt_e = tilt_e - ki * (across_e - felt_e) * dt_s
         limit = math.tan(math.radians(p["GDN_AERO_MAXAOA"]))
-        norm = vector_norm(self._tilt)
+        norm = math.sqrt(tilt_n * tilt_n + tilt_e * tilt_e)
         if norm > limit:
-            self._tilt *= limit / norm
-        axis = _unit(axis + np.array([self._tilt[0], self._tilt[1], 0.0]))
-        return GuidanceOutput(_vec3(axis), 0.0, 0, True, False, True)
+            scale = limit / norm
+            tilt_n, tilt_e = tilt_n * scale, tilt_e * scale
+        self._tilt = np.array((tilt_n, tilt_e), dtype=float)
+        x_n, x_e, x_d = a_n + tilt_n, a_e + tilt_e, a_d + 0.0
+        n = math.sqrt(x_n * x_n + x_e * x_e + x_d * x_d)
+        axis: Vec3 = (x_n / n, x_e / n, x_d / n) if n > 1e-9 else (0.0, 0.0, -1.0)
+        return GuidanceOutput(axis, 0.0, 0, True, False, True)
 
     def reset_steering(self) -> None:
         self._tilt = np.zeros(2)
