@@ -5,7 +5,7 @@ numba's just-in-time kernels cost each process about 110 MB (its import, then li
 typing tables when the first kernel loads), more than half the FSW's resident memory. An extension module
 built by numba.pycc holds the same compiled functions and needs neither at run time, and its fixed
 signatures skip the dispatcher's type lookup on every call. The build runs in its own process, the first
-time a source version is imported (15-30 s for the FSW), under a lock so that concurrent
+time a source version is imported (15-30 s for the FSW, about 10 s for the plant), under a lock so that concurrent
 launches build it once; later processes import the module. The module caches under
 `.numba_cache/aot-<package>-<digest>`, the digest that of the JIT cache (booster.jit.source_digest), so an
 edit to any source a kernel can reach builds afresh. If the build fails (no C compiler on the machine), the
@@ -40,7 +40,7 @@ from typing import Any
 log = logging.getLogger("booster.aot")
 
 AOT_ENV = "BOOSTER_AOT"  # "0": the packages below compile their kernels just in time, like the others
-AOT_PACKAGES = frozenset({"fsw"})  # packages whose exported kernels load ahead of time
+AOT_PACKAGES = frozenset({"fsw", "plant"})  # packages whose exported kernels load ahead of time
 FAILED_MARKER = "build-failed.txt"
 BUILD_TIMEOUT_S = 900.0
 # (package directory, export name, signature, the Python function): what the build process exports.
@@ -110,7 +110,7 @@ def _build(package_dir: Path, directory: Path) -> str | None:
         AOT_ENV: "0",
         "PYTHONPATH": os.pathsep.join(filter(None, (str(root), os.environ.get("PYTHONPATH")))),
     }
-    log.warning("compiling the %s kernels ahead of time, once for this source version (15-30 s)", package_dir.name)
+    log.warning("compiling the %s kernels ahead of time, once for this source version (10-30 s)", package_dir.name)
     started = time.monotonic()
     try:
         done = subprocess.run(

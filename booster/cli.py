@@ -9,8 +9,10 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from booster.mission import Mission, MissionError, load_mission
+if TYPE_CHECKING:
+    from booster.mission import Mission
 
 EXIT_OK = 0
 EXIT_FAILED = 1
@@ -18,6 +20,10 @@ EXIT_USAGE = 2
 
 
 def _mission(args: argparse.Namespace) -> Mission:
+    # Here, not at the top: pydantic is a fifth of a second of every process's start, and `booster plant`
+    # hands out its port before it (the FSW it lets start loads while the plant does).
+    from booster.mission import load_mission
+
     overrides = tuple(args.set or ())
     controller = getattr(args, "controller", None)
     if controller:
@@ -49,13 +55,14 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def _cmd_plant(args: argparse.Namespace) -> int:
-    mission = _mission(args)
     from booster.link import LOCKSTEP_SPIN_S, UdpTransport
 
-    # The port first, for launchers using --port 0: the physics' imports and kernels load (seconds on a first
-    # run, which compiles them) while the FSW started on this line loads its own.
+    # The port first, for launchers using --port 0: the mission, the physics' imports and kernels load (seconds on a
+    # first run, which compiles them) while the FSW started on this line loads its own. A mission that does not
+    # load still ends this process with the usage error.
     udp = UdpTransport(args.host, args.port, spin_s=0.0 if args.realtime else LOCKSTEP_SPIN_S)
     print(f"port {udp.local_port}", flush=True)
+    mission = _mission(args)
     from plant.server import serve
 
     return serve(mission, seed=args.seed, out_dir=args.out, realtime=args.realtime, speed=args.speed, transport=udp)
@@ -201,12 +208,20 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("--speed must be positive")
     try:
         return int(args.handler(args))
-    except MissionError as error:
+    except Exception as error:
+        if not _is_mission_error(error):
+            raise
         print(f"booster: mission error:\n{error}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
         print("booster: interrupted", file=sys.stderr)
         return EXIT_FAILED
+
+
+def _is_mission_error(error: BaseException) -> bool:
+    """A MissionError, without importing booster.mission for it: a process that raised one has loaded it."""
+    module = sys.modules.get("booster.mission")
+    return module is not None and isinstance(error, module.MissionError)
 
 
 if __name__ == "__main__":

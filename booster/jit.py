@@ -15,12 +15,12 @@ flew the old one. So each package's kernels cache under `.numba_cache/<package>-
 tree, the digest taken over every source of the package and of `booster`: an edit anywhere a kernel can
 reach compiles afresh, an edit to another package does not (the plant's kernels take about 6 s).
 
-The price is memory: numba's LLVM runtime adds about 110 MB to each process that uses it (52 MB to import,
-55 MB more when the first kernel loads). So the FSW's kernels, exported with their signatures, load ahead of
-time from a compiled module instead (booster.aot), and the FSW process maps no LLVM at all. BOOSTER_JIT=0
-leaves numba unimported and every kernel plain Python: the plant then peaks near 65 MB instead of 180, at about
-a fifth of the lockstep speed less. NUMBA_DISABLE_JIT=1 also runs plain Python (for a debugger) but still
-imports numba.
+The price is memory and start-up: numba's LLVM runtime adds about 110 MB to each process that uses it (52 MB
+to import, 55 MB more when the first kernel loads), and half a second to the plant's start. So the kernels the
+FSW and the plant call, exported with their signatures, load ahead of time from a compiled module instead
+(booster.aot), and neither process maps LLVM at all; the kernels they call inline the rest. BOOSTER_JIT=0
+leaves numba unimported and every kernel plain Python, at about a fifth of the lockstep speed less.
+NUMBA_DISABLE_JIT=1 also runs plain Python (for a debugger) but still imports numba.
 """
 
 from __future__ import annotations

@@ -395,7 +395,7 @@ def exponential(alt_geometric_m: float) -> AirState:
 ATMOSPHERE_CODES: Final = {"us76": 0, "exponential": 1}
 
 
-@kernel
+@kernel(signature="UniTuple(f8, 5)(i8, f8)")
 def air_by_code(code: int, alt_geometric_m: float) -> AirTuple:
     return exponential_air(alt_geometric_m) if code == 1 else us76_air(alt_geometric_m)
 

@@ -84,6 +84,12 @@ InputsTuple = tuple[
     tuple[float, float, float],
     tuple[float, float, float],
 ]
+# The two as numba types, for the kernels exported ahead of time (booster.aot): the sizes are those of the
+# parameter tuples the models build (MassParams 6, BodyAeroParams 7, GridFinParams 11, ColdGasParams 3).
+INPUTS_TYPE = (
+    "Tuple((f8, f8, f8, UniTuple(f8, 4), f8, UniTuple(f8, 4), UniTuple(f8, 6), UniTuple(f8, 3), UniTuple(f8, 3)))"
+)
+MODEL_TYPE = "Tuple((b1, i8, f8, f8, f8, f8, f8, UniTuple(f8, 6), UniTuple(f8, 7), UniTuple(f8, 11), UniTuple(f8, 3)))"
 # What the loads need besides the derivative: the non-gravitational force and moment (body), the body's
 # air-relative velocity, x_cm, gravity, and the air (valid when `with_air` was asked for or aerodynamics on).
 TermsTuple = tuple[
@@ -132,7 +138,7 @@ else:
         return list(y)
 
 
-@kernel
+@kernel(signature=f"Tuple((f8[::1], UniTuple(f8, 16)))(f8[::1], {INPUTS_TYPE}, {MODEL_TYPE}, b1)")
 def terms(y: np.ndarray, inp: InputsTuple, model: ModelParams, with_air: bool) -> tuple[np.ndarray, TermsTuple]:
     """The state derivative and the terms behind it, pure in (state, inputs, model)."""
     aero_on, atmosphere_code, g_surface, earth_radius = model[0], model[1], model[2], model[3]
@@ -249,7 +255,7 @@ def _normalise_quaternion(y: np.ndarray) -> None:
     y[Q_Z] /= n
 
 
-@kernel
+@kernel(signature=f"f8[::1](f8[::1], {INPUTS_TYPE}, {MODEL_TYPE}, f8)")
 def rk4(y: np.ndarray, inp: InputsTuple, model: ModelParams, h: float) -> np.ndarray:
     """Classic fourth-order Runge-Kutta over one step, the quaternion renormalised at the end."""
     k1 = terms(y, inp, model, False)[0]

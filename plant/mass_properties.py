@@ -17,7 +17,7 @@ from booster.mission import Vehicle
 MassParams = tuple[float, float, float, float, float, float]
 
 
-@kernel
+@kernel(signature="UniTuple(f8, 3)(UniTuple(f8, 6), f8)")
 def mass_properties(params: MassParams, mass_kg: float) -> tuple[float, float, float]:
     """(x_cm, Ixx, Iyy = Izz) at a mass."""
     dry_mass_kg, x_cm_empty_m, slope_m_per_kg, radius_sq_m2, length_m, cylinder_per_kg = params

@@ -1,5 +1,6 @@
-"""Ahead-of-time kernels (booster.aot): the FSW flies without numba or LLVM in its process, its compiled kernels
-are their Python source to the bit, and a module that cannot be built leaves the kernels just in time."""
+"""Ahead-of-time kernels (booster.aot): the FSW and the plant fly without numba or LLVM in their processes, the
+compiled kernels are their Python source to the bit, and a module that cannot be built leaves the kernels just
+in time."""
 
 from __future__ import annotations
 
@@ -38,6 +39,30 @@ def test_the_flight_software_loads_its_kernels_without_numba_or_llvm() -> None:
     env = {k: v for k, v in os.environ.items() if k not in (AOT_ENV, JIT_ENV)}
     done = subprocess.run(
         [sys.executable, "-c", FSW_ALONE], cwd=REPO, env=env, capture_output=True, text=True, timeout=600
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    seen = json.loads(done.stdout.strip().splitlines()[-1])
+    assert seen == {"numba": False, "llvmlite": False, "kernel": "builtin_function_or_method"}
+
+
+PLANT_ALONE = """
+import json, sys
+from booster.mission import load_mission
+from plant import dynamics
+from plant.simulation import Plant
+plant = Plant(load_mission("missions/f9_downrange.yaml"), 1)
+plant.step_frame(None)
+print(json.dumps({"numba": "numba" in sys.modules, "llvmlite": "llvmlite" in sys.modules,
+                  "kernel": type(dynamics.rk4).__name__}))
+"""
+
+
+def test_the_plant_steps_without_numba_or_llvm() -> None:
+    """Its kernels ahead of time too: numba's import and its first kernel's load were half a second of the
+    plant's start (scipy.linalg comes with numba's BLAS check), and about 110 MB of its memory."""
+    env = {k: v for k, v in os.environ.items() if k not in (AOT_ENV, JIT_ENV)}
+    done = subprocess.run(
+        [sys.executable, "-c", PLANT_ALONE], cwd=REPO, env=env, capture_output=True, text=True, timeout=600
     )
     assert done.returncode == 0, done.stderr[-2000:]
     seen = json.loads(done.stdout.strip().splitlines()[-1])
