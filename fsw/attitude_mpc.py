@@ -54,7 +54,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import osqp
-import scipy.linalg
 import scipy.sparse as sp
 
 from booster.frames import Quat, Vec3
@@ -408,6 +407,8 @@ def attitude_ahead(
 def lqr_cost_to_go(settings: MpcSettings) -> np.ndarray:
     """Per-axis terminal weight (2 x 2, on (e, w)): the discrete Riccati solution of the double integrator
     e+ = e - Ts w - Ts^2/2 v, w+ = w + Ts v with the stage weights Ts diag(q_e, q_w) and Ts r_a."""
+    import scipy.linalg  # here: a sixteenth of a second of every FSW's start, and only an MPC needs it
+
     ts = settings.sample_time_s
     A = np.array(((1.0, -ts), (0.0, 1.0)))
     B = np.array(((-0.5 * ts * ts,), (ts,)))
