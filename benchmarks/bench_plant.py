@@ -575,7 +575,10 @@ def _memory_child(jit: bool) -> dict[str, float]:
 
 def bench_memory() -> None:
     heading("4. Peak memory (thesis_openloop open-loop run, fresh subprocess)")
-    print(f"  compiled: the default; plain Python: {JIT_ENV}=0 (no numba, whose LLVM runtime costs ~110 MB)")
+    print(
+        f"  compiled: the default (ahead of time, booster.aot: no numba, whose LLVM runtime cost ~110 MB just in time);"
+        f" plain Python: {JIT_ENV}=0"
+    )
     jit, plain = _memory_child(True), _memory_child(False)
     print(f"  {'':48s} {'compiled':>12s} {'plain Python':>14s}  target")
     print("  " + "-" * (WIDTH - 2))
