@@ -735,8 +735,33 @@ class Guidance:
         return push, slope
 
     def _wind_push_now_m_s2(self, nav: NavState) -> np.ndarray:
-        pushed = self.wind_push_m_s2(np.array([nav.alt_m]), np.array([nav.vel_ned_m_s[2]]), np.array([nav.mass_kg]))
-        return pushed[0]
+        push_n, push_e = self._crossflow_push_at(nav.alt_m, float(nav.vel_ned_m_s[2]), nav.mass_kg)
+        return np.array((push_n, push_e))
+
+    def _crossflow_push_at(self, alt_m: float, descent_m_s: float, mass_kg: float) -> tuple[float, float]:
+        """`wind_push_m_s2` of one row, in floats: each frame of the landing burn asks for it, and `_crossflow`
+        on one-element arrays cost 80 us. The same operations in the same order, numpy's own arctan2, sin and
+        cos on the floats, and the density whose bits `air_density_array` gives (tests/fsw/test_guidance.py
+        holds the two to the bit)."""
+        wind_n, wind_e = (float(w) for w in np.asarray(self.wind.wind_ne_m_s, dtype=float)[:2])
+        across = math.sqrt(wind_n * wind_n + wind_e * wind_e)
+        if not across > 0.0:
+            return 0.0, 0.0
+        aero = self.model.body_aero
+        fall = descent_m_s if descent_m_s >= 0.0 else 0.0
+        angle = float(np.arctan2(across, fall))
+        join = math.radians(LIFT_JOIN_DEG)
+        top = 0.5 * math.pi - join
+        if angle > top:  # towards broadside the lift falls to zero at 90 deg, as the plant's does
+            cl = (aero.cl0 + aero.cl_alpha_per_rad * top) * (0.5 * math.pi - angle) / join
+        elif angle >= join:
+            cl = aero.cl0 + aero.cl_alpha_per_rad * angle
+        else:
+            cl = (aero.cl0 + aero.cl_alpha_per_rad * join) * angle / join
+        cd = aero.cd0 + aero.cd_alpha_per_rad * angle + aero.cd_alpha2_per_rad2 * angle * angle
+        q_s = 0.5 * air_density_kg_m3(alt_m) * (fall * fall + across * across) * aero.reference_area_m2
+        per_mass = q_s * (cd * float(np.sin(angle)) + cl * float(np.cos(angle))) / mass_kg
+        return per_mass * (wind_n / across), per_mass * (wind_e / across)
 
     def planned_disturbance(self, nav: NavState, nodes: DescentNodes) -> np.ndarray:
         """The push a plan expects at each of its steps: what the accelerometers miss now, held, with the

@@ -234,6 +234,26 @@ def test_the_wind_push_is_the_plants_body_force_on_an_upright_stage(
     np.testing.assert_allclose(push, [fz / mass, fy / mass], rtol=1e-9, atol=1e-12)
 
 
+@settings(max_examples=300, deadline=None)
+@given(
+    fall_m_s=st.one_of(st.floats(-5.0, 300.0), st.just(0.0), st.just(-0.0)),
+    wind_n=st.one_of(st.floats(-25.0, 25.0), st.just(0.0)),
+    wind_e=st.one_of(st.floats(-25.0, 25.0), st.just(0.0)),
+    alt_m=st.floats(-100.0, 80_000.0),
+    mass=st.floats(20_000.0, 450_000.0),
+)
+def test_the_push_of_one_row_in_floats_is_the_arrays_to_the_bit(
+    fall_m_s: float, wind_n: float, wind_e: float, alt_m: float, mass: float
+) -> None:
+    """`_crossflow_push_at` restates `_crossflow` for one row: every flow angle (lift ramp, fit, broadside),
+    calm air, and a stage rising (no fall), must give the array version's bits."""
+    g = Guidance(MODEL, ParamStore())
+    g.wind.wind_ne_m_s = np.array([wind_n, wind_e])
+    rows = g.wind_push_m_s2(np.array([alt_m]), np.array([fall_m_s]), np.array([mass]))[0]
+    one = np.array(g._crossflow_push_at(alt_m, fall_m_s, mass))
+    assert one.tobytes() == rows.tobytes()
+
+
 def test_the_gate_asks_for_upwind_speed_only_beyond_what_the_hold_can_do() -> None:
     g = Guidance(MODEL, ParamStore())
     mass = 30_000.0
