@@ -419,8 +419,9 @@ class Guidance:
         p = self.params
         self.observe_drag(nav, dt_s)
         self.observe_wind(nav, dt_s)
-        # In floats (numpy's calls on 2- and 3-vectors were half of this 100 Hz task), in numpy's order: its
-        # dot of a 3-vector is the running sum of the products, so every value keeps its bits.
+        # In floats, not two dozen numpy calls on 2- and 3-vectors (a third of this 100 Hz task's 82 us in
+        # flight), in numpy's order: its dot of a 3-vector is the running sum of the products, so every value
+        # keeps its bits.
         a_n, a_e, a_d = retrograde(nav).tolist()
         steering = self.steering
         wanted_n = wanted_e = 0.0

@@ -227,7 +227,8 @@ class LateralPlanner:
         settle_from, share = self._settled(dt)
         settled = np.arange(n + 1) > settle_from
         wp = np.where(settled, share * w.terminal_position, w.position)
-        wp[0] = 0.0 if settle_from >= 0 else wp[0]
+        if settle_from >= 0:
+            wp[0] = 0.0  # the first state is the estimate: no position weight, unless all of it is settled
         wv = np.where(settled, share * w.terminal_velocity, 0.0)
         wa = np.where(settled, share * w.terminal_lean, 0.0)
         states = np.repeat(np.stack((2.0 * wp, 2.0 * wv, 2.0 * wa), axis=1), 2, axis=1)
