@@ -11,6 +11,8 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from booster.errors import MissionError
+
 if TYPE_CHECKING:
     from booster.mission import Mission
 
@@ -208,20 +210,12 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("--speed must be positive")
     try:
         return int(args.handler(args))
-    except Exception as error:
-        if not _is_mission_error(error):
-            raise
+    except MissionError as error:
         print(f"booster: mission error:\n{error}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
         print("booster: interrupted", file=sys.stderr)
         return EXIT_FAILED
-
-
-def _is_mission_error(error: BaseException) -> bool:
-    """A MissionError, without importing booster.mission for it: a process that raised one has loaded it."""
-    module = sys.modules.get("booster.mission")
-    return module is not None and isinstance(error, module.MissionError)
 
 
 if __name__ == "__main__":

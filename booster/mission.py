@@ -15,15 +15,13 @@ from typing import Annotated, Any, Literal
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from booster.errors import MissionError
+
 PositiveFloat = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
 NonNegFloat = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 Fraction = Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)]
 Vec3 = tuple[Finite, Finite, Finite]
-
-
-class MissionError(Exception):
-    """A mission file that cannot be flown. `str()` lists every problem, one per line."""
 
 
 class _Model(BaseModel):

@@ -34,14 +34,20 @@ print(json.dumps({"numba": "numba" in sys.modules, "llvmlite": "llvmlite" in sys
 """
 
 
-def test_the_flight_software_loads_its_kernels_without_numba_or_llvm() -> None:
-    """numba and libllvmlite were 110 MB of the FSW's 184 MB resident (benchmarks/bench_fsw.py: 94 MB now)."""
+def _what_a_fresh_process_loaded(script: str) -> dict[str, object]:
+    """The JSON line `script` prints last, run in a process of its own with the default kernels."""
     env = {k: v for k, v in os.environ.items() if k not in (AOT_ENV, JIT_ENV)}
     done = subprocess.run(
-        [sys.executable, "-c", FSW_ALONE], cwd=REPO, env=env, capture_output=True, text=True, timeout=600
+        [sys.executable, "-c", script], cwd=REPO, env=env, capture_output=True, text=True, timeout=600
     )
     assert done.returncode == 0, done.stderr[-2000:]
-    seen = json.loads(done.stdout.strip().splitlines()[-1])
+    seen: dict[str, object] = json.loads(done.stdout.strip().splitlines()[-1])
+    return seen
+
+
+def test_the_flight_software_loads_its_kernels_without_numba_or_llvm() -> None:
+    """numba and libllvmlite were 110 MB of the FSW's 184 MB resident (benchmarks/bench_fsw.py: 94 MB now)."""
+    seen = _what_a_fresh_process_loaded(FSW_ALONE)
     assert seen == {"numba": False, "llvmlite": False, "kernel": "builtin_function_or_method"}
 
 
@@ -60,12 +66,7 @@ print(json.dumps({"numba": "numba" in sys.modules, "llvmlite": "llvmlite" in sys
 def test_the_plant_steps_without_numba_or_llvm() -> None:
     """Its kernels ahead of time too: numba's import and its first kernel's load were half a second of the
     plant's start (scipy.linalg comes with numba's BLAS check), and about 110 MB of its memory."""
-    env = {k: v for k, v in os.environ.items() if k not in (AOT_ENV, JIT_ENV)}
-    done = subprocess.run(
-        [sys.executable, "-c", PLANT_ALONE], cwd=REPO, env=env, capture_output=True, text=True, timeout=600
-    )
-    assert done.returncode == 0, done.stderr[-2000:]
-    seen = json.loads(done.stdout.strip().splitlines()[-1])
+    seen = _what_a_fresh_process_loaded(PLANT_ALONE)
     assert seen == {"numba": False, "llvmlite": False, "kernel": "builtin_function_or_method"}
 
 
