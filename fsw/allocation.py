@@ -67,25 +67,45 @@ _FIN_N_Y = tuple(fin.e_n[0] for fin in FINS)
 _FIN_N_Z = tuple(fin.e_n[1] for fin in FINS)
 
 
-def effectiveness(model: VehicleModel, fc: FlightCondition) -> Effectiveness:
-    # The 30 entries as floats, made an array once (zeros and slice assignments were most of this).
-    g_pitch = g_yaw = 0.0
-    lever = fc.x_cm_m - model.x_engine_m
+# What of a flight condition enters B: the thrust when the engine gimbals, (dynamic pressure, Mach, flow sign)
+# when the fins work, the centre of mass, and whether the pods are on. None: that actuator has no effect.
+BTerms = tuple[float | None, tuple[float, float, float] | None, float, bool]
+
+
+def b_terms(fc: FlightCondition) -> BTerms:
     gimbal = fc.thrust_n > 1.0  # a newton is no engine: keeps the pseudo-inverse away from subnormal numbers
-    if gimbal:
-        # Small-angle gimbal moments: T L delta (see plant/dynamics.py for the sign convention).
-        g_pitch = fc.thrust_n * lever * model.gimbal_max_rad
-        g_yaw = fc.thrust_n * lever * model.gimbal_max_rad
-    fin_roll: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)
-    fin_pitch = fin_yaw = fin_roll
     fins = (
         fc.fins_deployed
         and fc.dynamic_pressure_pa > FIN_MIN_QBAR_PA
         and fc.axial_airspeed_m_s > FIN_MIN_AXIAL_AIRSPEED_M_S
     )
-    if fins:
-        per_rad = fc.dynamic_pressure_pa * model.fin_area_m2 * model.fin_slope_per_rad(fc.mach) * fc.flow_sign
-        d = model.fin_x_m - fc.x_cm_m
+    return (
+        fc.thrust_n if gimbal else None,
+        (fc.dynamic_pressure_pa, fc.mach, fc.flow_sign) if fins else None,
+        fc.x_cm_m,
+        fc.cold_gas,
+    )
+
+
+def effectiveness(model: VehicleModel, fc: FlightCondition) -> Effectiveness:
+    return _effectiveness_of(model, b_terms(fc))
+
+
+def _effectiveness_of(model: VehicleModel, terms: BTerms) -> Effectiveness:
+    # The 30 entries as floats, made an array once (zeros and slice assignments were most of this).
+    thrust_n, air, x_cm_m, cold_gas = terms
+    g_pitch = g_yaw = 0.0
+    lever = x_cm_m - model.x_engine_m
+    if thrust_n is not None:
+        # Small-angle gimbal moments: T L delta (see plant/dynamics.py for the sign convention).
+        g_pitch = thrust_n * lever * model.gimbal_max_rad
+        g_yaw = thrust_n * lever * model.gimbal_max_rad
+    fin_roll: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)
+    fin_pitch = fin_yaw = fin_roll
+    if air is not None:
+        qbar, mach, flow_sign = air
+        per_rad = qbar * model.fin_area_m2 * model.fin_slope_per_rad(mach) * flow_sign
+        d = model.fin_x_m - x_cm_m
         per_unit = per_rad * model.fin_max_rad
         # Fin i's column: per_unit (r, -d n_z, d n_y), the moment of its normal force about the centre of mass.
         roll = per_unit * model.fin_r_m
@@ -93,9 +113,9 @@ def effectiveness(model: VehicleModel, fc: FlightCondition) -> Effectiveness:
         fin_pitch = tuple(per_unit * (-d * n_z) for n_z in _FIN_N_Z)
         fin_yaw = tuple(per_unit * (d * n_y) for n_y in _FIN_N_Y)
     gas_roll = gas_pitch = gas_yaw = (0.0, 0.0, 0.0, 0.0)
-    if fc.cold_gas:
+    if cold_gas:
         t = model.gas_thrust_n
-        d, r = model.gas_x_m - fc.x_cm_m, model.gas_r_m
+        d, r = model.gas_x_m - x_cm_m, model.gas_r_m
         # Pods 1z, 1y, 2z, 2y.
         gas_roll = (r * t, 0.0, -r * t, 0.0)
         gas_pitch = (-d * t, 0.0, -d * t, 0.0)
@@ -107,8 +127,27 @@ def effectiveness(model: VehicleModel, fc: FlightCondition) -> Effectiveness:
             (0.0, g_yaw, *fin_yaw, *gas_yaw),
         )
     )
-    available = np.array((gimbal, gimbal, fins, fins, fins, fins, *(bool(fc.cold_gas),) * 4), dtype=bool)
+    gimbal, fins = thrust_n is not None, air is not None
+    available = np.array((gimbal, gimbal, fins, fins, fins, fins, *(bool(cold_gas),) * 4), dtype=bool)
     return Effectiveness(B=B, available=available, rate_per_s=model_rates(model))
+
+
+class EffectivenessCache:
+    """The last frame's effectiveness and reach (each axis' summed |B|, N m), again while what enters B is the
+    same: through the coast, half a flight's frames, only the pods act and nothing of theirs changes. The
+    arrays are shared between those frames, so no caller may write into them."""
+
+    def __init__(self, model: VehicleModel) -> None:
+        self.model = model
+        self._terms: BTerms | None = None
+        self._value: tuple[Effectiveness, np.ndarray] | None = None
+
+    def __call__(self, fc: FlightCondition) -> tuple[Effectiveness, np.ndarray]:
+        terms = b_terms(fc)
+        if self._value is None or terms != self._terms:
+            eff = _effectiveness_of(self.model, terms)
+            self._terms, self._value = terms, (eff, np.abs(eff.B).sum(axis=1))
+        return self._value
 
 
 @functools.lru_cache(maxsize=16)

@@ -13,7 +13,15 @@ import numpy as np
 from booster.frames import Quat, Vec3, body_x_ned, quat_from_euler_rad, rotation_matrix, thesis_pitch_rad, tilt_rad
 from booster.mission import Mission
 from booster.protocol import N_CHANNELS, Channel, FlightMode
-from fsw.allocation import GIMBAL, N_U, Effectiveness, FlightCondition, PinvAllocator, QpAllocator, effectiveness
+from fsw.allocation import (
+    GIMBAL,
+    N_U,
+    Effectiveness,
+    EffectivenessCache,
+    FlightCondition,
+    PinvAllocator,
+    QpAllocator,
+)
 from fsw.attitude_mpc import AttitudeMpc, MpcOutput, MpcSettings, attitude_ahead
 from fsw.control import AttitudeController, AttitudeGains, DisturbanceObserver, attitude_gains
 from fsw.estimator import AltitudeReading, Ekf, GpsReading, ImuReading
@@ -138,6 +146,7 @@ class FlightSoftware:
         self.observer = DisturbanceObserver(params["ATT_DOB_TAU_S"])
         self.qp = QpAllocator(params["ALLOC_W_EFFORT"], params["ALLOC_W_RATE"], params["ALLOC_W_GIMBAL"])
         self.pinv = PinvAllocator()
+        self._effectiveness = EffectivenessCache(self.model)
         init = mission.initial_state
         roll, pitch, yaw = (math.radians(a) for a in init.euler_deg)
         self._handover_q = quat_from_euler_rad(roll, pitch, yaw)  # the upper stage's attitude at handover
@@ -524,9 +533,8 @@ class FlightSoftware:
             self.u = np.zeros(N_U)
             return
         fc = self._flight_condition(nav, out)
-        eff = effectiveness(self.model, fc)
+        eff, reach = self._effectiveness(fc)
         inertia = self.model.inertia_kg_m2(nav.mass_kg)
-        reach = np.abs(eff.B).sum(axis=1)
         authority = (float(reach[0]) / inertia[0], float(reach[1]) / inertia[1], float(reach[2]) / inertia[2])
         # The PID runs every frame even when the MPC flies: it is the fallback.
         att = self.attitude.update(nav.q_wxyz, nav.omega_b_rad_s, out.x_des_ned, inertia, authority, self.frame_dt_s)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -17,6 +18,7 @@ from fsw.allocation import (
     N_U,
     AllocationResult,
     Effectiveness,
+    EffectivenessCache,
     FlightCondition,
     PinvAllocator,
     QpAllocator,
@@ -323,6 +325,48 @@ def test_qp_no_worse_than_clipped_pseudo_inverse(
     r_pinv = float(np.linalg.norm(pinv.unallocated_n_m)) / scale
     penalty = float(W_EFFORT_U @ (pinv.u * pinv.u)) + W_RATE * float((pinv.u - u_prev) @ (pinv.u - u_prev))
     assert r_qp**2 <= r_pinv**2 + penalty + 1e-5 * (1.0 + j_pinv)
+
+
+# A flight's next condition: a new one, or the last with only what B ignores changed (in the coast the air
+# moves every frame while only the pods act), or with one of B's terms nudged by a bit.
+_IGNORED = {
+    "dynamic_pressure_pa": st.floats(0.0, 50e3),
+    "mach": st.floats(0.3, 5.0),
+    "axial_airspeed_m_s": st.floats(0.0, 2_000.0),
+    "flow_sign": st.sampled_from([-1.0, 1.0]),
+    "thrust_n": st.floats(0.0, 1.0),
+}
+
+
+@st.composite
+def condition_sequences(draw: st.DrawFn) -> list[FlightCondition]:
+    sequence = [draw(flight_conditions())]
+    for _ in range(draw(st.integers(1, 12))):
+        last = sequence[-1]
+        step = draw(st.sampled_from(["new", "ignored", "nudge"]))
+        if step == "new":
+            sequence.append(draw(flight_conditions()))
+        elif step == "ignored":
+            name = draw(st.sampled_from(sorted(_IGNORED)))
+            sequence.append(dataclasses.replace(last, **{name: draw(_IGNORED[name])}))
+        else:
+            name = draw(st.sampled_from(["thrust_n", "dynamic_pressure_pa", "mach", "x_cm_m"]))
+            sequence.append(dataclasses.replace(last, **{name: math.nextafter(getattr(last, name), math.inf)}))
+    return sequence
+
+
+@settings(max_examples=300, deadline=None)
+@given(sequence=condition_sequences())
+def test_the_cached_effectiveness_is_the_fresh_one_to_the_bit(sequence: list[FlightCondition]) -> None:
+    """The cache hands back the last frame's arrays only when B would come out the same: every frame's B,
+    availability and reach equal a fresh computation's exactly."""
+    cache = EffectivenessCache(MODEL)
+    for fc in sequence:
+        eff, summed = cache(fc)
+        fresh = effectiveness(MODEL, fc)
+        assert eff.B.tobytes() == fresh.B.tobytes(), fc
+        assert np.array_equal(eff.available, fresh.available), fc
+        assert summed.tobytes() == reach(fresh).tobytes(), fc
 
 
 def test_qp_can_leave_more_residual_than_pinv_by_design() -> None:
