@@ -22,6 +22,8 @@ REPO = Path(__file__).resolve().parents[1]
 ACCURACY_M = 10.0  # issue 3: within 10 m of the target (the mission's accuracy_radius_m)
 sys.path.insert(0, str(REPO))  # run as a script from anywhere
 
+from booster.link import bound_udp_socket  # noqa: E402
+from booster.protocol import LOCALHOST  # noqa: E402
 from groundstation.nav_check import NavErrors, nav_errors  # noqa: E402
 
 
@@ -48,15 +50,17 @@ def fly(mission: Path, seed: int, out: Path, realtime: bool = False, extra: tupl
     mode = ["--realtime"] if realtime else []
     cli = [sys.executable, "-m", "booster.cli"]
     started = time.perf_counter()
-    plant = subprocess.Popen(
-        [*cli, "plant", str(mission), "--port", "0", "--out", str(out / "plant"), *mode, *common],
-        cwd=REPO,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.DEVNULL,
-        text=True,
-    )
-    assert plant.stdout is not None
-    port = plant.stdout.readline().split()[1]
+    # As `booster fly` does: the plant's socket bound here and handed down, so the FSW starts beside it.
+    with bound_udp_socket(LOCALHOST) as plant_socket:
+        port = plant_socket.getsockname()[1]
+        fd = plant_socket.fileno()
+        plant = subprocess.Popen(
+            [*cli, "plant", str(mission), "--socket-fd", str(fd), "--out", str(out / "plant"), *mode, *common],
+            cwd=REPO,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            pass_fds=(fd,),
+        )
     fsw = subprocess.Popen(
         [*cli, "fsw", str(mission), "--plant", f"127.0.0.1:{port}", "--gcs", "127.0.0.1:9", "--out", str(out / "fsw"),
          *mode, *common],

@@ -62,7 +62,15 @@ def _cmd_plant(args: argparse.Namespace) -> int:
     # The port first, for launchers using --port 0: the mission, the physics' imports and kernels load (seconds on a
     # first run, which compiles them) while the FSW started on this line loads its own. A mission that does not
     # load still ends this process with the usage error.
-    udp = UdpTransport(args.host, args.port, spin_s=0.0 if args.realtime else LOCKSTEP_SPIN_S)
+    spin_s = 0.0 if args.realtime else LOCKSTEP_SPIN_S
+    if args.socket_fd is None:
+        udp = UdpTransport(args.host, args.port, spin_s=spin_s)
+    else:
+        try:
+            udp = UdpTransport.inherited(args.socket_fd, spin_s)
+        except ValueError as error:
+            print(f"booster plant: --socket-fd: {error}", file=sys.stderr)
+            return EXIT_USAGE
     print(f"port {udp.local_port}", flush=True)
     mission = _mission(args)
     from plant.server import serve
@@ -158,6 +166,13 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
 
     plant.add_argument("--port", type=int, default=PLANT_PORT, help="UDP port to listen on (0: pick a free one)")
     plant.add_argument("--host", default=LOCALHOST, help="address to bind")
+    plant.add_argument(
+        "--socket-fd",
+        type=int,
+        default=None,
+        metavar="FD",
+        help="serve on this bound UDP socket, inherited from a launcher, instead of binding --host and --port",
+    )
     plant.add_argument("--out", type=Path, default=Path("runs/plant"), help="where truth.csv goes")
     plant.add_argument("--realtime", action="store_true", help="pace to the wall clock instead of lockstep")
     plant.add_argument("--speed", type=float, default=1.0, help="real-time speed factor")

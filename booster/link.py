@@ -42,19 +42,49 @@ class Transport(Protocol):
     def close(self) -> None: ...
 
 
+def bound_udp_socket(host: str, port: int = 0) -> socket.socket:
+    """An IPv4 UDP socket bound to (host, port; 0: a free one). A launcher binds the plant's this way and hands
+    it over (`booster plant --socket-fd`): the port is known before the plant has started, so the FSW starts
+    beside it, and its first datagrams wait in the socket until the plant reads them."""
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        sock.bind((host, port))
+    except OSError:
+        sock.close()
+        raise
+    return sock
+
+
 class UdpTransport:
     """One UDP socket. The peer is given, or learnt from the first datagram received (a server's way)."""
 
     def __init__(
-        self, bind_host: str, bind_port: int, remote: tuple[str, int] | None = None, spin_s: float = 0.0
+        self,
+        bind_host: str,
+        bind_port: int,
+        remote: tuple[str, int] | None = None,
+        spin_s: float = 0.0,
+        *,
+        sock: socket.socket | None = None,  # already bound (`inherited`): bind_host and bind_port unused
     ) -> None:
         self.spin_s = spin_s  # how long `recv` polls before it blocks (LOCKSTEP_SPIN_S in lockstep)
-        self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self._sock = bound_udp_socket(bind_host, bind_port) if sock is None else sock
         self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 21)
-        self._sock.bind((bind_host, bind_port))
         self._sock.setblocking(False)
         self.remote = remote
         self.foreign_datagrams = 0  # from an address other than the locked peer
+
+    @classmethod
+    def inherited(cls, fd: int, spin_s: float = 0.0) -> UdpTransport:
+        """The bound UDP socket a launcher passed down as file descriptor `fd`; ValueError if it is none."""
+        try:
+            sock = socket.socket(fileno=fd)
+        except OSError as error:
+            raise ValueError(f"file descriptor {fd} is not an open socket ({error.strerror})") from None
+        if sock.family != socket.AF_INET or sock.type != socket.SOCK_DGRAM or sock.getsockname()[1] == 0:
+            sock.detach()  # not ours to close
+            raise ValueError(f"file descriptor {fd} is not a bound IPv4 UDP socket")
+        return cls("", 0, spin_s=spin_s, sock=sock)
 
     @property
     def local_port(self) -> int:

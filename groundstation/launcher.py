@@ -22,7 +22,7 @@ from types import FrameType
 from typing import TYPE_CHECKING, Any
 
 from booster import protocol as p
-from booster.link import UdpTransport
+from booster.link import UdpTransport, bound_udp_socket
 from booster.mission import Mission, MissionError, load_mission
 from groundstation import processes
 from groundstation.client import GcsError, GroundStation
@@ -152,11 +152,19 @@ def _overrides(args: argparse.Namespace) -> tuple[str, ...]:
 def _start_processes(run: Run, args: argparse.Namespace, gcs_port: int) -> None:
     common = _common_args(args)
     mission = str(args.mission)
-    plant = processes.start(
-        "plant", ["plant", mission, "--port", "0", "--out", str(run.run_dir), *common], run.run_dir, capture_stdout=True
-    )
+    # The plant's socket is bound here and handed down: the FSW starts beside the plant, not after its port
+    # line (0.1 s of a lockstep flight's 14), and its first datagrams wait in the socket for the plant.
+    with bound_udp_socket(p.LOCALHOST) as plant_socket:
+        port: int = plant_socket.getsockname()[1]
+        fd = plant_socket.fileno()
+        plant = processes.start(
+            "plant",
+            ["plant", mission, "--socket-fd", str(fd), "--out", str(run.run_dir), *common],
+            run.run_dir,
+            capture_stdout=True,
+            pass_fds=(fd,),
+        )
     run.children.append(plant)
-    port = processes.read_port(plant)
     log.info("plant pid %d on UDP %d", plant.pid, port)
     fsw = processes.start(
         "fsw",
@@ -175,6 +183,9 @@ def _start_processes(run: Run, args: argparse.Namespace, gcs_port: int) -> None:
     )
     run.children.append(fsw)
     log.info("fsw pid %d, ground station on UDP %d", fsw.pid, gcs_port)
+    served = processes.read_port(plant)  # that the plant started: it names its port before it loads the mission
+    if served != port:
+        raise ChildError(f"the plant serves UDP {served}, not the socket handed to it (UDP {port})")
 
 
 def _watch(run: Run) -> str | None:

@@ -49,9 +49,12 @@ class Child:
         return " | ".join(line.strip() for line in text[-lines:])
 
 
-def start(name: str, args: list[str], run_dir: Path, *, capture_stdout: bool = False) -> Child:
+def start(
+    name: str, args: list[str], run_dir: Path, *, capture_stdout: bool = False, pass_fds: tuple[int, ...] = ()
+) -> Child:
     """`booster <args>` in its own session (a Ctrl-C at the terminal reaches the launcher, which stops the
-    children in order); stderr, and stdout unless captured, into `<run_dir>/<name>.log`."""
+    children in order); stderr, and stdout unless captured, into `<run_dir>/<name>.log`. `pass_fds`: file
+    descriptors the child inherits (a socket bound for it)."""
     log_path = run_dir / f"{name}.log"
     log = log_path.open("w", encoding="utf-8")
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
@@ -63,6 +66,7 @@ def start(name: str, args: list[str], run_dir: Path, *, capture_stdout: bool = F
         text=True,
         env=env,
         start_new_session=True,
+        pass_fds=pass_fds,
     )
     return Child(name, process, log_path, log)
 

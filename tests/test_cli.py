@@ -204,3 +204,53 @@ def test_plant_prints_its_port_first(tmp_path: Path) -> None:
             proc.wait(timeout=10)
             if proc.stdout is not None:
                 proc.stdout.close()
+
+
+def test_plant_serves_the_socket_a_launcher_handed_it(tmp_path: Path) -> None:
+    """`--socket-fd`: the plant names the inherited socket's port, and a datagram sent to that port before the
+    plant started is the first contact it answers (the FSW starts beside the plant, not after it)."""
+    from booster import protocol as p
+    from booster.link import MavEndpoint, UdpTransport, bound_udp_socket
+
+    with bound_udp_socket(p.LOCALHOST) as handed:
+        port = handed.getsockname()[1]
+        fsw = MavEndpoint(UdpTransport(p.LOCALHOST, 0, remote=(p.LOCALHOST, port)), p.SYSID_VEHICLE, p.COMPID_AUTOPILOT)
+        fsw.send(fsw.mav.heartbeat_encode(p.MAV_TYPE_ROCKET, p.MAV_AUTOPILOT_GENERIC, 0, 0, 0))
+        args = ["plant", "missions/terminal_descent.yaml", "--socket-fd", str(handed.fileno())]
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "booster.cli", *args, "--out", str(tmp_path / "plant")],
+            cwd=REPO,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL,
+            text=True,
+            pass_fds=(handed.fileno(),),
+        )
+    try:
+        assert _first_line(proc, FIRST_LINE_TIMEOUT_S).split() == ["port", str(port)]
+        deadline = time.monotonic() + FIRST_LINE_TIMEOUT_S
+        kinds: list[str] = []
+        while "HIL_SENSOR" not in kinds and time.monotonic() < deadline:
+            kinds += [m.get_type() for m in fsw.recv(0.5)]
+        assert "HIL_SENSOR" in kinds, kinds  # its first frame, to the address of the early heartbeat
+    finally:
+        proc.kill()
+        proc.wait(timeout=10)
+        if proc.stdout is not None:
+            proc.stdout.close()
+        fsw.close()
+
+
+@pytest.mark.parametrize("fd", ["0", "999"])
+def test_plant_refuses_a_socket_fd_that_is_no_bound_udp_socket(fd: str, tmp_path: Path) -> None:
+    """stdin (a file, not a socket) and a closed descriptor: exit 2, naming the option, before any port line."""
+    result = subprocess.run(
+        [sys.executable, "-m", "booster.cli", "plant", str(TERMINAL), "--socket-fd", fd, "--out", str(tmp_path)],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        stdin=subprocess.DEVNULL,
+        timeout=60,
+    )
+    assert result.returncode == EXIT_USAGE, result.stderr
+    assert f"booster plant: --socket-fd: file descriptor {fd} is not" in result.stderr
+    assert "port" not in result.stdout
