@@ -51,6 +51,11 @@ _TRUTH_MSG_ID = mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION
 # in frame 0, they delayed the next frame's answer (0.1-0.6 s of a lockstep flight's 14-16 s of wall time).
 TELEMETRY_SLOT_FRAMES = 3
 TELEMETRY_BULK_SLOT_FRAMES = {"NAMED_VALUE_FLOAT": 6, "GLOBAL_POSITION_INT": 6}
+# In lockstep the ground link (telemetry, commands, parameters) is serviced while the plant steps, not after
+# each answer: a burst that outlasts the plant's step delays the next frame (0.15-0.25 ms, in the aero descent
+# 0.2 s of a flight). While the plant's next frame is already waiting, the link waits for it, up to this many
+# frames (30 ms at 100 Hz); the flight is the same, only when its telemetry goes out moves.
+TELEMETRY_DEFER_MAX_FRAMES = 3
 log = logging.getLogger("booster.fsw")
 SPIN_S = 0.0015  # the end of each real-time period is waited for by spinning, not sleeping
 
@@ -558,7 +563,7 @@ class Executive:
             )
         )
 
-    def _finish_frame(self, lockstep: bool) -> None:
+    def _finish_frame(self, lockstep: bool, transmit: bool = True) -> None:
         control_s = self._cycle()
         self._answer(lockstep)
         exec_s = control_s + self._cycle(background=True)  # the whole cycle's work, both phases
@@ -569,7 +574,8 @@ class Executive:
             self.stats.deadline_misses += 1  # in real time the loop itself counts a late period, once
         if self.fsw.separated and self._frame is not None:
             self.nav_log.append(self.fsw, self._frame.time_usec, exec_s)
-        self._transmit()
+        if transmit:
+            self._transmit()
 
     # --- loops ------------------------------------------------------------------------------------------
     def run(self) -> str:
@@ -582,6 +588,7 @@ class Executive:
         last_plant = None
         next_hello = start
         next_pace = start
+        owed = 0  # frames answered since the ground link was last serviced
         while True:
             now = self.clock()
             if last_plant is None and now >= next_hello:
@@ -591,7 +598,9 @@ class Executive:
                 return f"no plant contact within {self.timing.first_contact_s:g} s"
             if last_plant is not None and now - last_plant > self.timing.silent_s:
                 return f"plant silent for {self.timing.silent_s:g} s"
-            heard, due = self._receive(0.01)
+            # Owing the ground link, look for what came meanwhile without waiting: nothing means the plant is
+            # still stepping, and the link is serviced in that idle time (below).
+            heard, due = self._receive(0.0 if owed else 0.01)
             if heard:
                 last_plant = self.clock()
             if due:
@@ -603,9 +612,14 @@ class Executive:
                     if wait > 0.0:
                         self.sleep(wait)
                     next_pace = max(next_pace, self.clock()) + self.fsw.frame_dt_s
-                self._finish_frame(lockstep=True)
+                # The plant's next frame was already here: answer it first, the link waits (at most a few
+                # frames, then it goes out after the answer as before).
+                serviced = owed >= TELEMETRY_DEFER_MAX_FRAMES
+                self._finish_frame(lockstep=True, transmit=serviced)
+                owed = 0 if serviced else owed + 1
             elif not heard:
-                self._transmit()  # keep the ground link alive between frames
+                self._transmit()  # in the plant's step, or to keep the ground link alive between frames
+                owed = 0
             if self._plant_ended:
                 return self._linger()
 

@@ -4,6 +4,7 @@ guidance ahead, the impact prediction and the 10 Hz landing plan), whose results
 from __future__ import annotations
 
 import csv
+import threading
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -12,7 +13,7 @@ import pytest
 from booster import protocol as p
 from booster.link import MavEndpoint, MemoryTransport
 from booster.mission import Mission
-from fsw.executive import Executive, ExecutiveTiming, Task
+from fsw.executive import TELEMETRY_DEFER_MAX_FRAMES, Executive, ExecutiveTiming, Task
 from fsw.params import ParamStore
 from fsw.thesis_pitch import build_flight_software
 from plant import dynamics as dx
@@ -154,6 +155,87 @@ def test_the_pad_is_paced_to_the_wall_clock_only_while_an_operator_is_awaited(au
         assert sum(slept) == pytest.approx((frames - 1) * executive.fsw.frame_dt_s, rel=1e-9)
     else:
         assert slept == []
+
+
+def _lockstep_run(queued: bool, frames: int = 40) -> tuple[list[tuple[int, tuple[float, ...]]], list[int]]:
+    """The lockstep loop over in-memory transports: every frame queued at once (the plant's next frame always
+    waiting), or each sent once the FSW has answered the last and gone idle. Returns the answers (time_usec,
+    controls) and the ATTITUDE messages' time_boot_ms."""
+    mission = make_mission("terminal_descent")
+    plant = Plant(mission, 1)
+    encoder = HilEncoder(mission.sensors.reference, mission.environment.earth_radius_m)
+    plant_side, fsw_side = MemoryTransport.pair()
+    fsw_gcs, gcs_side = MemoryTransport.pair()
+    params = ParamStore({**mission.fsw.parameters, "SEQ_AUTOSTART_S": 5.0})  # unattended: not paced
+    executive = Executive(
+        build_flight_software(mission, params),
+        MavEndpoint(fsw_side, p.SYSID_VEHICLE, p.COMPID_AUTOPILOT),
+        MavEndpoint(fsw_gcs, p.SYSID_VEHICLE, p.COMPID_AUTOPILOT),
+        timing=ExecutiveTiming(linger_s=0.0),
+    )
+    plant_ep = MavEndpoint(plant_side, p.SYSID_PLANT, p.COMPID_PLANT)
+    datagrams = []
+    for _ in range(frames):
+        datagrams.append([plant_ep.pack(m) for m in encoder.frame_messages(plant.observe())])
+        plant.advance(None)
+    end = plant_ep.pack(statustext(f"{p.PLANT_END_PREFIX} timeout"))
+    idle = threading.Event()
+    service = executive._transmit
+
+    def serviced() -> None:
+        service()
+        idle.set()  # the loop services the link when it finds nothing waiting, or after an answer it owes
+
+    executive._transmit = serviced  # type: ignore[method-assign]
+    answers: list[tuple[int, tuple[float, ...]]] = []
+
+    def answered(count: int) -> None:
+        while len(answers) < count:
+            for message in plant_ep.recv(5.0):
+                if message.get_type() == "HIL_ACTUATOR_CONTROLS":
+                    answers.append((message.time_usec, tuple(message.controls)))
+
+    def paced_plant() -> None:
+        for k, frame in enumerate(datagrams):
+            for data in frame:
+                plant_side.send(data)
+            answered(k + 1)
+            idle.clear()
+            assert idle.wait(5.0)
+        plant_side.send(end)
+
+    if queued:
+        for frame in datagrams:
+            for data in frame:
+                plant_side.send(data)
+        plant_side.send(end)
+        executive.run()
+        answered(frames)
+    else:
+        player = threading.Thread(target=paced_plant)
+        player.start()
+        executive.run()
+        player.join(10.0)
+    gcs = MavEndpoint(gcs_side, p.SYSID_GCS, p.COMPID_GCS)
+    attitude = []
+    while (data := gcs_side.recv(0.0)) is not None:
+        attitude += [m.time_boot_ms for m in gcs.parse(data) if m.get_type() == "ATTITUDE"]
+    return answers, attitude
+
+
+def test_in_lockstep_the_ground_link_waits_while_the_next_frame_is_already_here() -> None:
+    """The link is serviced while the plant steps: with the next frame waiting it waits too, at most
+    TELEMETRY_DEFER_MAX_FRAMES frames, and the flight's answers are the same either way."""
+    paced_answers, paced = _lockstep_run(queued=False)
+    queued_answers, queued = _lockstep_run(queued=True)
+    assert queued_answers == paced_answers
+    assert len(paced_answers) == 40
+    # Idle after every answer, the 10 Hz streams go out in their slot: frame 3 of every ten.
+    assert paced == [30, 130, 230, 330]
+    # Never idle, each goes out late, by no more than the deferral allows, and none is lost or doubled.
+    late_ms = [q - s for q, s in zip(queued, paced, strict=True)]
+    assert any(late > 0 for late in late_ms), late_ms
+    assert all(0 <= late <= 10 * TELEMETRY_DEFER_MAX_FRAMES for late in late_ms), late_ms
 
 
 def test_each_frames_truth_packet_is_kept_as_it_came_and_joined_to_its_row_in_the_nav_log(tmp_path: Path) -> None:
