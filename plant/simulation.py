@@ -98,6 +98,9 @@ class Plant:
         self._disturbance = env.disturbance_moment_b_n_m
         self._wrench_b: tuple[float, float, float, float, float, float] = (0.0,) * 6
         self._wind = self._wind_at(self.state, 0.0)
+        # The inputs the last physics step held, while nothing has changed them since: the frame's truth is
+        # taken with the same ones (a frame still attached to the second stage steps nothing, and has none).
+        self._held_inputs: StepInputs | None = None
         self.sensors = SensorSuite(mission.sensors, mission.fsw.rate_hz, sensor_rng, earth_radius_m=env.earth_radius_m)
         self._thrust_per_engine_n = mission.vehicle.engines.thrust_per_engine_n
         wrench = mission.vehicle.ideal_wrench
@@ -183,15 +186,17 @@ class Plant:
         cmd = command if command is not None else IDLE_COMMAND
         w, s = cmd.wrench, self._wrench_scale
         self._wrench_b = (w[0] * s[0], w[1] * s[1], w[2] * s[2], w[3] * s[3], w[4] * s[4], w[5] * s[5])
+        self._held_inputs = None
         for _ in range(self.substeps):
             if self.finished is not None:
                 break
+            self._held_inputs = None
             propellant_left = self.state[dx.MASS] > self.mission.vehicle.dry_mass_kg
             self.actuator_model.step(self.actuators, cmd, propellant_left)
             if not self.actuators.separated:
                 continue  # still attached to the second stage: held at the separation state
             self._wind = self._wind_at(self.state, self.mission_time_s)
-            inp = self._inputs()
+            inp = self._held_inputs = self._inputs()
             y_next = rk4_step(self.model, self.state, inp, self.dt_s)
             if -y_next[dx.POS_D] <= self._reach_m and self._contact(y_next)[0] <= 0.0:
                 y_next, fraction = self._locate_contact(self.state, inp)
@@ -233,7 +238,8 @@ class Plant:
         return round(self.frames * self.frame_dt_s * 1e6)
 
     def _truth(self) -> TruthSample:
-        loads = self.model.loads(self.state, self._inputs())
+        held = self._held_inputs
+        loads = self.model.loads(self.state, held if held is not None else self._inputs())
         q = (self.state[dx.Q_W], self.state[dx.Q_X], self.state[dx.Q_Y], self.state[dx.Q_Z])
         a = self.actuators
         return TruthSample(

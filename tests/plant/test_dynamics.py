@@ -119,3 +119,38 @@ def test_no_forces_keeps_angular_momentum_and_unit_quaternion(
     assert abs(norm - 1.0) < 1e-12
     scale = max(float(np.linalg.norm(h0)), 1.0)
     assert float(np.linalg.norm(momentum(y) - h0)) / scale < 1e-8
+
+
+@settings(max_examples=20, deadline=None)
+@given(
+    commands=st.lists(
+        st.tuples(st.floats(-1.0, 1.0), st.floats(-1.0, 1.0), st.floats(0.0, 1.0), st.booleans()),
+        min_size=1,
+        max_size=25,
+    )
+)
+def test_the_truth_is_taken_with_the_inputs_the_last_step_held(
+    commands: list[tuple[float, float, float, bool]],
+) -> None:
+    """The frame's truth (loads, specific force for the IMU) reuses the inputs of the frame's last physics step
+    instead of building them again: they must be the very inputs a fresh build gives after the step, whatever
+    the actuators were told (gimbal, fins, throttle, engines lit or not, separated or still attached)."""
+    from booster import protocol as p
+    from plant.actuators import ActuatorCommand
+
+    plant = Plant(make_mission("terminal_descent"), seed=5)
+    for gimbal, fin, throttle, lit in commands:
+        controls = [0.0] * p.N_CHANNELS
+        controls[p.Channel.SEPARATION] = 1.0 if lit else 0.0
+        controls[p.Channel.GIMBAL_PITCH] = gimbal
+        controls[p.Channel.FIN_1] = fin
+        controls[p.Channel.THROTTLE] = throttle
+        controls[p.Channel.ENGINES] = 1.0 if lit else 0.0
+        plant.advance(ActuatorCommand.from_controls(controls, plant.scaling, plant.ideal_wrench))
+        held = plant._held_inputs
+        assert held is None or held == plant._inputs()
+        if not plant.actuators.separated:
+            assert held is None  # nothing stepped: the truth builds its own
+        elif plant.finished is None:
+            assert held is not None
+        plant.observe()
