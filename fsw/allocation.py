@@ -103,15 +103,11 @@ def _effectiveness_of(model: VehicleModel, terms: BTerms) -> Effectiveness:
     fin_roll: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)
     fin_pitch = fin_yaw = fin_roll
     if air is not None:
-        qbar, mach, flow_sign = air
-        per_rad = qbar * model.fin_area_m2 * model.fin_slope_per_rad(mach) * flow_sign
-        d = model.fin_x_m - x_cm_m
-        per_unit = per_rad * model.fin_max_rad
-        # Fin i's column: per_unit (r, -d n_z, d n_y), the moment of its normal force about the centre of mass.
-        roll = per_unit * model.fin_r_m
-        fin_roll = (roll, roll, roll, roll)
-        fin_pitch = tuple(per_unit * (-d * n_z) for n_z in _FIN_N_Z)
-        fin_yaw = tuple(per_unit * (d * n_y) for n_y in _FIN_N_Y)
+        per_unit = _fin_per_unit(model, air)
+        roll_unit, pitch_unit, yaw_unit = _fin_unit_columns(model, x_cm_m)
+        fin_roll = tuple(per_unit * c for c in roll_unit)
+        fin_pitch = tuple(per_unit * c for c in pitch_unit)
+        fin_yaw = tuple(per_unit * c for c in yaw_unit)
     gas_roll = gas_pitch = gas_yaw = (0.0, 0.0, 0.0, 0.0)
     if cold_gas:
         t = model.gas_thrust_n
@@ -132,20 +128,58 @@ def _effectiveness_of(model: VehicleModel, terms: BTerms) -> Effectiveness:
     return Effectiveness(B=B, available=available, rate_per_s=model_rates(model))
 
 
+def _fin_per_unit(model: VehicleModel, air: tuple[float, float, float]) -> float:
+    """The fins' normal force per unit of normalised deflection, N, at (dynamic pressure, Mach, flow sign)."""
+    qbar, mach, flow_sign = air
+    per_rad = qbar * model.fin_area_m2 * model.fin_slope_per_rad(mach) * flow_sign
+    return per_rad * model.fin_max_rad
+
+
+def _fin_unit_columns(model: VehicleModel, x_cm_m: float) -> tuple[tuple[float, ...], ...]:
+    """The fins' four columns of B per newton of normal force (rows roll, pitch, yaw): fin i's is
+    (r, -d n_z, d n_y), the moment of its normal force about the centre of mass."""
+    d = model.fin_x_m - x_cm_m
+    return (
+        (model.fin_r_m,) * 4,
+        tuple(-d * n_z for n_z in _FIN_N_Z),
+        tuple(d * n_y for n_y in _FIN_N_Y),
+    )
+
+
 class EffectivenessCache:
     """The last frame's effectiveness and reach (each axis' summed |B|, N m), again while what enters B is the
-    same: through the coast, half a flight's frames, only the pods act and nothing of theirs changes. The
-    arrays are shared between those frames, so no caller may write into them."""
+    same: through the coast, half a flight's frames, only the pods act and nothing of theirs changes. In the
+    aero descent only the air on the fins changes (no engine, no mass flow): B is then the rest of it, kept,
+    with the fins' columns scaled afresh (the same products, so the same bits). The arrays are shared between
+    frames, so no caller may write into them."""
 
     def __init__(self, model: VehicleModel) -> None:
         self.model = model
         self._terms: BTerms | None = None
         self._value: tuple[Effectiveness, np.ndarray] | None = None
+        # What B has besides the air on the fins: its terms, B without the fins, the fins' unit columns.
+        self._rest_terms: tuple[float | None, float, bool] | None = None
+        self._without_fins = _effectiveness_of(model, (None, None, 0.0, False))
+        self._fin_columns: np.ndarray = np.zeros((3, 4))
+        self._with_fins_available = self._without_fins.available
 
     def __call__(self, fc: FlightCondition) -> tuple[Effectiveness, np.ndarray]:
         terms = b_terms(fc)
         if self._value is None or terms != self._terms:
-            eff = _effectiveness_of(self.model, terms)
+            thrust_n, air, x_cm_m, cold_gas = terms
+            if (thrust_n, x_cm_m, cold_gas) != self._rest_terms:
+                self._rest_terms = (thrust_n, x_cm_m, cold_gas)
+                self._without_fins = _effectiveness_of(self.model, (thrust_n, None, x_cm_m, cold_gas))
+                self._fin_columns = np.array(_fin_unit_columns(self.model, x_cm_m))
+                available = self._without_fins.available.copy()
+                available[FIN] = True
+                self._with_fins_available = available
+            if air is None:
+                eff = self._without_fins
+            else:
+                B = self._without_fins.B.copy()
+                np.multiply(self._fin_columns, _fin_per_unit(self.model, air), out=B[:, FIN])
+                eff = Effectiveness(B=B, available=self._with_fins_available, rate_per_s=self._without_fins.rate_per_s)
             self._terms, self._value = terms, (eff, np.abs(eff.B).sum(axis=1))
         return self._value
 
