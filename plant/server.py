@@ -139,6 +139,7 @@ class HilServer:
         """Send frame k, wait for its answer; None when answered, else why not."""
         packets = self._send_frame(out)
         sent_at = last_send = self.clock()
+        self.plant.prepare_next_frame()  # while the FSW computes its answer
         while True:
             remaining = self.timing.resend_s - (self.clock() - last_send)
             if self._receive(max(0.0, remaining), out.truth.time_usec):
@@ -160,6 +161,7 @@ class HilServer:
 
     def _realtime_exchange(self, out: FrameOutput, deadline: float) -> str | None:
         self._send_frame(out)
+        self.plant.prepare_next_frame()
         while True:
             remaining = deadline - self.clock()
             if remaining <= 0.0:

@@ -101,6 +101,7 @@ class Plant:
         # The inputs the last physics step held, while nothing has changed them since: the frame's truth is
         # taken with the same ones (a frame still attached to the second stage steps nothing, and has none).
         self._held_inputs: StepInputs | None = None
+        self._next_wind: tuple[float, float, float] | None = None  # `prepare_next_frame`'s, for the next step
         self.sensors = SensorSuite(mission.sensors, mission.fsw.rate_hz, sensor_rng, earth_radius_m=env.earth_radius_m)
         self._thrust_per_engine_n = mission.vehicle.engines.thrust_per_engine_n
         wrench = mission.vehicle.ideal_wrench
@@ -195,7 +196,8 @@ class Plant:
             self.actuator_model.step(self.actuators, cmd, propellant_left)
             if not self.actuators.separated:
                 continue  # still attached to the second stage: held at the separation state
-            self._wind = self._wind_at(self.state, self.mission_time_s)
+            wind, self._next_wind = self._next_wind, None
+            self._wind = wind if wind is not None else self._wind_at(self.state, self.mission_time_s)
             inp = self._held_inputs = self._inputs()
             y_next = rk4_step(self.model, self.state, inp, self.dt_s)
             if -y_next[dx.POS_D] <= self._reach_m and self._contact(y_next)[0] <= 0.0:
@@ -207,6 +209,14 @@ class Plant:
             self.state = y_next
             self.mission_time_s += self.dt_s
         self.frames += 1
+
+    def prepare_next_frame(self) -> None:
+        """The next frame's first physics step starts from the present state, and the wind there depends on no
+        command: a server computes it while it waits for the FSW's answer, off the lockstep's critical path.
+        Only once separated (attached, a step draws no turbulence) and while the flight goes on; the same
+        draws in the same order, so the same flight."""
+        if self._next_wind is None and self.actuators.separated and self.finished is None:
+            self._next_wind = self._wind_at(self.state, self.mission_time_s)
 
     def observe(self) -> FrameOutput:
         """The frame's sensors and truth; call exactly once per frame (sensor timing counts frames)."""

@@ -154,3 +154,27 @@ def test_the_truth_is_taken_with_the_inputs_the_last_step_held(
         elif plant.finished is None:
             assert held is not None
         plant.observe()
+
+
+@settings(max_examples=10, deadline=None)
+@given(separate_at=st.integers(0, 12), fins=st.lists(st.floats(-1.0, 1.0), min_size=30, max_size=30))
+def test_preparing_the_next_frames_wind_early_leaves_the_flight_the_same(separate_at: int, fins: list[float]) -> None:
+    """A HIL server computes the next step's wind while it waits for the answer (`prepare_next_frame`): with
+    turbulence on, through the separation, the states are the same to the bit as a plant that never does."""
+    from booster import protocol as p
+    from plant.actuators import ActuatorCommand
+
+    mission = make_mission("terminal_descent")
+    early, plain = Plant(mission, seed=7), Plant(mission, seed=7)
+    winds = set()
+    for frame, fin in enumerate(fins):
+        controls = [0.0] * p.N_CHANNELS
+        controls[p.Channel.SEPARATION] = 1.0 if frame >= separate_at else 0.0
+        controls[p.Channel.FIN_1] = fin
+        for plant in (early, plain):
+            plant.advance(ActuatorCommand.from_controls(controls, plant.scaling, plant.ideal_wrench))
+            plant.observe()
+        early.prepare_next_frame()
+        winds.add(early._next_wind)
+        assert early.state == plain.state, frame
+    assert len(winds - {None}) == len(fins) - separate_at  # turbulence on: each separated frame its own wind
