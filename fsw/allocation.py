@@ -19,6 +19,7 @@ import functools
 import math
 import time
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import osqp
@@ -88,26 +89,28 @@ def b_terms(fc: FlightCondition) -> BTerms:
 
 
 def effectiveness(model: VehicleModel, fc: FlightCondition) -> Effectiveness:
-    return _effectiveness_of(model, b_terms(fc))
+    thrust_n, air, x_cm_m, cold_gas = b_terms(fc)
+    return _with_fins(model, _rest_of_b(model, thrust_n, x_cm_m, cold_gas), air)
 
 
-def _effectiveness_of(model: VehicleModel, terms: BTerms) -> Effectiveness:
-    # The 30 entries as floats, made an array once (zeros and slice assignments were most of this).
-    thrust_n, air, x_cm_m, cold_gas = terms
+class _RestOfB(NamedTuple):
+    """B but for the air on the fins: the terms it is made of, the effectiveness with the fins at rest, and
+    the fins' four columns per newton of their normal force (rows roll, pitch, yaw)."""
+
+    terms: tuple[float | None, float, bool]  # thrust (None: no gimbal), centre of mass, pods
+    without_fins: Effectiveness
+    fin_columns: np.ndarray
+    fins_available: np.ndarray  # `available` once the fins work too
+
+
+def _rest_of_b(model: VehicleModel, thrust_n: float | None, x_cm_m: float, cold_gas: bool) -> _RestOfB:
+    # The entries as floats, made an array once (zeros and slice assignments were most of this).
     g_pitch = g_yaw = 0.0
     lever = x_cm_m - model.x_engine_m
     if thrust_n is not None:
         # Small-angle gimbal moments: T L delta (see plant/dynamics.py for the sign convention).
         g_pitch = thrust_n * lever * model.gimbal_max_rad
         g_yaw = thrust_n * lever * model.gimbal_max_rad
-    fin_roll: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)
-    fin_pitch = fin_yaw = fin_roll
-    if air is not None:
-        per_unit = _fin_per_unit(model, air)
-        roll_unit, pitch_unit, yaw_unit = _fin_unit_columns(model, x_cm_m)
-        fin_roll = tuple(per_unit * c for c in roll_unit)
-        fin_pitch = tuple(per_unit * c for c in pitch_unit)
-        fin_yaw = tuple(per_unit * c for c in yaw_unit)
     gas_roll = gas_pitch = gas_yaw = (0.0, 0.0, 0.0, 0.0)
     if cold_gas:
         t = model.gas_thrust_n
@@ -116,70 +119,57 @@ def _effectiveness_of(model: VehicleModel, terms: BTerms) -> Effectiveness:
         gas_roll = (r * t, 0.0, -r * t, 0.0)
         gas_pitch = (-d * t, 0.0, -d * t, 0.0)
         gas_yaw = (0.0, d * t, 0.0, d * t)
+    rest = (0.0, 0.0, 0.0, 0.0)
     B = np.array(
         (
-            (0.0, 0.0, *fin_roll, *gas_roll),
-            (g_pitch, 0.0, *fin_pitch, *gas_pitch),
-            (0.0, g_yaw, *fin_yaw, *gas_yaw),
+            (0.0, 0.0, *rest, *gas_roll),
+            (g_pitch, 0.0, *rest, *gas_pitch),
+            (0.0, g_yaw, *rest, *gas_yaw),
         )
     )
-    gimbal, fins = thrust_n is not None, air is not None
-    available = np.array((gimbal, gimbal, fins, fins, fins, fins, *(bool(cold_gas),) * 4), dtype=bool)
-    return Effectiveness(B=B, available=available, rate_per_s=model_rates(model))
+    gimbal = thrust_n is not None
+    available = np.array((gimbal, gimbal, *(False,) * 4, *(bool(cold_gas),) * 4), dtype=bool)
+    fins_available = available.copy()
+    fins_available[FIN] = True
+    # Fin i's column: (r, -d n_z, d n_y) per newton, the moment of its normal force about the centre of mass.
+    d = model.fin_x_m - x_cm_m
+    fin_columns = np.array(((model.fin_r_m,) * 4, [-d * n_z for n_z in _FIN_N_Z], [d * n_y for n_y in _FIN_N_Y]))
+    without_fins = Effectiveness(B=B, available=available, rate_per_s=model_rates(model))
+    return _RestOfB((thrust_n, x_cm_m, cold_gas), without_fins, fin_columns, fins_available)
 
 
-def _fin_per_unit(model: VehicleModel, air: tuple[float, float, float]) -> float:
-    """The fins' normal force per unit of normalised deflection, N, at (dynamic pressure, Mach, flow sign)."""
+def _with_fins(model: VehicleModel, rest: _RestOfB, air: tuple[float, float, float] | None) -> Effectiveness:
+    """The effectiveness with the air on the fins: (dynamic pressure, Mach, flow sign), None when they do
+    nothing."""
+    if air is None:
+        return rest.without_fins
     qbar, mach, flow_sign = air
     per_rad = qbar * model.fin_area_m2 * model.fin_slope_per_rad(mach) * flow_sign
-    return per_rad * model.fin_max_rad
-
-
-def _fin_unit_columns(model: VehicleModel, x_cm_m: float) -> tuple[tuple[float, ...], ...]:
-    """The fins' four columns of B per newton of normal force (rows roll, pitch, yaw): fin i's is
-    (r, -d n_z, d n_y), the moment of its normal force about the centre of mass."""
-    d = model.fin_x_m - x_cm_m
-    return (
-        (model.fin_r_m,) * 4,
-        tuple(-d * n_z for n_z in _FIN_N_Z),
-        tuple(d * n_y for n_y in _FIN_N_Y),
-    )
+    B = rest.without_fins.B.copy()
+    np.multiply(rest.fin_columns, per_rad * model.fin_max_rad, out=B[:, FIN])
+    return Effectiveness(B=B, available=rest.fins_available, rate_per_s=rest.without_fins.rate_per_s)
 
 
 class EffectivenessCache:
     """The last frame's effectiveness and reach (each axis' summed |B|, N m), again while what enters B is the
     same: through the coast, half a flight's frames, only the pods act and nothing of theirs changes. In the
-    aero descent only the air on the fins changes (no engine, no mass flow): B is then the rest of it, kept,
-    with the fins' columns scaled afresh (the same products, so the same bits). The arrays are shared between
-    frames, so no caller may write into them."""
+    aero descent only the air on the fins changes (no engine, no mass flow): the rest of B is kept and the
+    fins' columns scaled afresh. The arrays are shared between frames, so no caller may write into them."""
 
     def __init__(self, model: VehicleModel) -> None:
         self.model = model
         self._terms: BTerms | None = None
         self._value: tuple[Effectiveness, np.ndarray] | None = None
-        # What B has besides the air on the fins: its terms, B without the fins, the fins' unit columns.
-        self._rest_terms: tuple[float | None, float, bool] | None = None
-        self._without_fins = _effectiveness_of(model, (None, None, 0.0, False))
-        self._fin_columns: np.ndarray = np.zeros((3, 4))
-        self._with_fins_available = self._without_fins.available
+        self._rest: _RestOfB | None = None
 
     def __call__(self, fc: FlightCondition) -> tuple[Effectiveness, np.ndarray]:
         terms = b_terms(fc)
         if self._value is None or terms != self._terms:
             thrust_n, air, x_cm_m, cold_gas = terms
-            if (thrust_n, x_cm_m, cold_gas) != self._rest_terms:
-                self._rest_terms = (thrust_n, x_cm_m, cold_gas)
-                self._without_fins = _effectiveness_of(self.model, (thrust_n, None, x_cm_m, cold_gas))
-                self._fin_columns = np.array(_fin_unit_columns(self.model, x_cm_m))
-                available = self._without_fins.available.copy()
-                available[FIN] = True
-                self._with_fins_available = available
-            if air is None:
-                eff = self._without_fins
-            else:
-                B = self._without_fins.B.copy()
-                np.multiply(self._fin_columns, _fin_per_unit(self.model, air), out=B[:, FIN])
-                eff = Effectiveness(B=B, available=self._with_fins_available, rate_per_s=self._without_fins.rate_per_s)
+            rest = self._rest
+            if rest is None or rest.terms != (thrust_n, x_cm_m, cold_gas):
+                rest = self._rest = _rest_of_b(self.model, thrust_n, x_cm_m, cold_gas)
+            eff = _with_fins(self.model, rest, air)
             self._terms, self._value = terms, (eff, np.abs(eff.B).sum(axis=1))
         return self._value
 

@@ -138,8 +138,8 @@ class HilServer:
     def _lockstep_exchange(self, out: FrameOutput) -> str | None:
         """Send frame k, wait for its answer; None when answered, else why not."""
         packets = self._send_frame(out)
-        sent_at = last_send = self.clock()
         self.plant.prepare_next_frame()  # while the FSW computes its answer
+        sent_at = last_send = self.clock()
         while True:
             remaining = self.timing.resend_s - (self.clock() - last_send)
             if self._receive(max(0.0, remaining), out.truth.time_usec):
