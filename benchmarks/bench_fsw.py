@@ -62,7 +62,7 @@ def fly(mission: Path, seed: int, out: Path, realtime: bool = False, extra: tupl
             pass_fds=(fd,),
         )
     fsw = subprocess.Popen(
-        [*cli, "fsw", str(mission), "--plant", f"127.0.0.1:{port}", "--gcs", "127.0.0.1:9", "--out", str(out / "fsw"),
+        [*cli, "fsw", str(mission), "--plant", f"{LOCALHOST}:{port}", "--gcs", "127.0.0.1:9", "--out", str(out / "fsw"),
          *mode, *common],
         cwd=REPO,
         stderr=subprocess.DEVNULL,

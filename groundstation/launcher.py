@@ -1,8 +1,9 @@
 """`booster fly` and `booster gcs`: the run directory, the processes, the ground station, the report.
 
-`fly` binds the ground station's UDP port first (a free one), starts the plant (`--port 0`, it prints its
-port) and the FSW (pointed at both), flies, and on every ending (landed, crashed, a process that died, a
-refusal, Ctrl-C or SIGTERM) stops the processes, waits for their files and writes report.json. Exit codes:
+`fly` binds the ground station's UDP port first (a free one) and the plant's, starts the plant on that socket
+(`--socket-fd`) and the FSW beside it (pointed at both), flies, and on every ending (landed, crashed, a process
+that died, a refusal, Ctrl-C or SIGTERM) stops the processes, waits for their files and writes report.json.
+Exit codes:
 0 landed, 1 any other ending, 2 a usage or mission-file error (also when a process refuses the mission at
 start-up, before any vehicle was heard: nothing has flown).
 """

@@ -191,7 +191,6 @@ class Plant:
         for _ in range(self.substeps):
             if self.finished is not None:
                 break
-            self._held_inputs = None
             propellant_left = self.state[dx.MASS] > self.mission.vehicle.dry_mass_kg
             self.actuator_model.step(self.actuators, cmd, propellant_left)
             if not self.actuators.separated:
